@@ -35,6 +35,7 @@ class RobotProcess:
         self.rx_wait_s = rx_wait_s
         self.events = queue.Queue()
         self.rx = []
+        self.rx_t = []               # sender's stamp (ns) per frame, or None
         self.rx_cond = threading.Condition()
         self.rx_seen = 0
         self.reason = "the run ended"
@@ -56,8 +57,10 @@ class RobotProcess:
                          % (self.run_id, self.id, self.connect, self.timeout_s))
 
     def _on_rx(self, sample):
+        t = wire.stamp_ns(sample.attachment)
         with self.rx_cond:
             self.rx.append(sample.payload.to_bytes())
+            self.rx_t.append(t)
             self.rx_seen += 1
             self.rx_cond.notify_all()
 
@@ -72,7 +75,8 @@ class RobotProcess:
             if rx_total >= 0:
                 self.rx_cond.wait_for(lambda: self.rx_seen >= rx_total, self.rx_wait_s)
             frames, self.rx = self.rx, []
-        return frames
+            stamps, self.rx_t = self.rx_t, []
+        return frames, stamps
 
     def serve(self):
         try:
@@ -110,15 +114,23 @@ class RobotProcess:
             if not (isinstance(msg, list) and len(msg) == 4):
                 continue
             tick, sim_ms, nmea, rx_total = msg
-            cmd, tx = runner.step(tick, sim_ms, nmea, self._take_rx(rx_total))
+            frames, stamps = self._take_rx(rx_total)
+            ages = _ages_us(stamps)
+            cmd, tx = runner.step(tick, sim_ms, nmea, frames)
             for f in tx:
-                pub_tx.put(f)
-            pub_cmd.put(wire.cmd_msg(*cmd))
+                pub_tx.put(f, attachment=wire.stamp())
+            pub_cmd.put(wire.cmd_msg(*cmd), attachment=msgpack.packb(ages) if ages else None)
             ticks += 1
 
     def stop(self, *_):
         self.reason = "stopped by a signal"
         self.events.put(_END)
+
+
+def _ages_us(stamps):
+    # how old each stamped frame is as the firmware gets it (realtime runs)
+    now = time.monotonic_ns()
+    return [(now - t) // 1000 for t in stamps if t is not None]
 
 
 def main(robot, run, connect, timeout_s):

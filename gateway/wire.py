@@ -15,7 +15,18 @@ robot. Two subscribers of one process are dispatched independently, so a
 robot waits until it holds rx_total frames before it ticks, and the sim waits
 for tx_total frames before it moves the air on: no tick sees a partial inbox.
 rx_total = -1 (realtime clock) means "do not wait".
+
+Timestamps ride in Zenoh *attachments*, never in the payloads, so the keys
+and payloads above stay as they are: a robot attaches `stamp()` (its
+CLOCK_MONOTONIC in ns, 8 bytes little-endian) to every radio/tx frame; with
+the realtime clock the air forwards that stamp with the frame on radio/rx,
+and the receiving robot attaches to its next cmd the ages in µs of the
+frames it handed to the firmware (a msgpack list of ints). Stamps compare
+only between processes on one host (`ridgelink bench` measures with them).
 """
+import struct
+import time
+
 import msgpack
 
 
@@ -41,3 +52,16 @@ def unpack(payload):
         return msgpack.unpackb(payload)
     except (ValueError, msgpack.exceptions.ExtraData, msgpack.exceptions.UnpackException):
         return None
+
+
+def stamp():
+    """This process's monotonic clock, as an attachment (8 bytes)."""
+    return struct.pack("<q", time.monotonic_ns())
+
+
+def stamp_ns(att):
+    """The ns of a stamp attachment (a Zenoh attachment or None), or None."""
+    if att is None:
+        return None
+    b = att.to_bytes() if hasattr(att, "to_bytes") else att
+    return struct.unpack("<q", b)[0] if len(b) == 8 else None

@@ -57,6 +57,13 @@ def _parser():
     w.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
     w.add_argument("--out", default="sweep", help="output folder (default %(default)s)")
 
+    n = sub.add_parser("bench", help="firmware tick time (CPython, MicroPython), lockstep "
+                                      "ticks/s (zenoh vs inproc), realtime fleet deadlines "
+                                      "and latency; a table and bench.json")
+    n.add_argument("--quick", action="store_true",
+                   help="a short bench (~30 s) instead of the full one (~2 min)")
+    n.add_argument("--out", default="bench", help="output folder (default %(default)s)")
+
     b = sub.add_parser("robot", help="one robot process (what the launcher starts)")
     b.add_argument("--id", type=int, required=True)
     b.add_argument("--run", required=True, help="run id printed by the sim")
@@ -143,6 +150,24 @@ def _sweep(a):
     return 0
 
 
+def _bench(a):
+    from sim.bench import BenchError, bench, table
+    from sim.scenario import ScenarioError
+    from sim.transport import RunError
+    try:
+        res = bench(quick=a.quick, out=a.out)
+    except (BenchError, ScenarioError, RunError) as e:
+        return _fail(e)
+    except OSError as e:
+        return _fail("bench --out %s: %s" % (a.out, e.strerror or e))
+    except KeyboardInterrupt:
+        sys.stderr.write("\nridgelink: interrupted; robot processes stopped\n")
+        return 130
+    print(table(res))
+    print("results in %s" % os.path.abspath(os.path.join(a.out, "bench.json")))
+    return 0
+
+
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -158,6 +183,8 @@ def main(argv=None):
     signal.signal(signal.SIGTERM, _interrupt)
     if a.command == "sweep":
         return _sweep(a)
+    if a.command == "bench":
+        return _bench(a)
     if a.command == "demo":
         return _run(a, None, "itinerary", None, None, None, a.out, a.transport)
     if a.command == "run":

@@ -4,6 +4,12 @@ measured. Transport-independent, so zenoh and inproc runs are identical.
 Lockstep (default): each tick the sim sends every robot its GNSS message,
 waits for every robot's command, carries the radio frames, then steps the
 physics. Realtime: ticks are paced by the wall clock and nobody waits.
+
+A realtime run's summary has a "realtime" section: deadline misses (robot
+i misses tick k when its command for tick k has not reached the sim when
+the sim starts tick k+1, so its body moves on an older command), how late
+the sim's own ticks started against the wall-clock schedule, and (over
+Zenoh) the radio's latency from the robots' timestamps.
 """
 import math
 import time
@@ -28,9 +34,19 @@ DECISIONS = {"defer_1a": "1a", "defer_1b": "1b", "wait_1": "1_wait", "stop_2": "
 _CIDX = {name: k for k, name in enumerate(Counters.NAMES)}
 
 
+def percentiles(values):
+    """{"p50", "p99", "max", "n"} of a list of numbers (None when empty)."""
+    if not len(values):
+        return {"p50": None, "p99": None, "max": None, "n": 0}
+    a = np.asarray(values, dtype=float)
+    p50, p99 = np.percentile(a, [50, 99])
+    return {"p50": round(float(p50), 3), "p99": round(float(p99), 3),
+            "max": round(float(a.max()), 3), "n": int(a.size)}
+
+
 class Run:
     def __init__(self, scenario, configs, transport, out_dir, method, clock="lockstep",
-                 progress=None):
+                 progress=None, picture=True):
         self.sc = scenario
         self.configs = configs
         self.ids = [c["robot"] for c in configs]
@@ -38,6 +54,7 @@ class Run:
         self.method = method
         self.clock = clock
         self.progress = progress
+        self.picture = picture          # False: no field.png (benchmarks)
         f, r, tm = scenario.field, scenario.robots, scenario.timing
         self.tick_ms = configs[0]["tick_ms"]
         self.tick_s = self.tick_ms / 1000.0
@@ -62,6 +79,8 @@ class Run:
         self.path_log = []              # true positions per tick, for the picture
         self.tick = 0
         self.max_ticks = int(math.ceil(tm.max_time / self.tick_s))
+        self.late_ms = []               # realtime: how late each tick started
+        self.deadline_checks = self.deadline_misses = 0
 
     def _live(self):
         return [k for k, i in enumerate(self.ids) if i not in self.unresponsive]
@@ -81,6 +100,10 @@ class Run:
         for j in live:
             i = self.ids[j]
             a = answers.get(i)
+            if self.clock == "realtime" and k > 0:
+                self.deadline_checks += 1
+                if a is None or a[0][0] < k - 1:
+                    self.deadline_misses += 1
             if a is None:
                 if self.clock == "lockstep" or i in gone:
                     self._give_up(j, t_ms, "left" if i in gone else "timeout")
@@ -136,6 +159,8 @@ class Run:
         last_report = 0.0
         try:
             while self.tick < self.max_ticks and not self.finished():
+                if self.clock == "realtime":
+                    self.late_ms.append((time.monotonic() - wall_next) * 1000.0)
                 self.step()
                 if self.clock == "realtime":
                     wall_next += self.tick_s
@@ -146,7 +171,8 @@ class Run:
             wall = time.monotonic() - t0
             summary = self.summary(wall)
             self.files.summary(summary)
-            self._picture()
+            if self.picture:
+                self._picture()
             return summary
         finally:
             self.files.close()
@@ -179,7 +205,7 @@ class Run:
                       "x": float(self.targets[t][0]), "y": float(self.targets[t][1])}
                      for t in range(len(self.targets)) if not m.sprayed[t]]
         complete = self.finished() and not self.unresponsive
-        return {
+        out = {
             "method": self.method, "seed": self.sc.seed, "scenario": self.sc.name,
             "robots": n, "transport": self.transport.name, "clock": self.clock,
             "makespan_s": m.makespan_ms / 1000.0 if m.makespan_ms >= 0 else None,
@@ -196,6 +222,23 @@ class Run:
                        "lost": self.air.lost, "out_of_range": self.air.out_of_range},
             "wall_s": round(wall_s, 3),
         }
+        if self.clock == "realtime":
+            out["realtime"] = self._realtime()
+        return out
+
+    def _realtime(self):
+        c, m = self.deadline_checks, self.deadline_misses
+        late = self.late_ms
+        out = {"ticks": self.tick, "deadline_checks": c, "deadline_misses": m,
+               "miss_rate": round(m / c, 6) if c else 0.0,
+               # ticks the sim started more than one tick period late
+               "late_ticks": sum(1 for v in late if v > self.tick_ms),
+               "lateness_ms": percentiles(late)}
+        radio = getattr(self.transport, "radio_latency", None)
+        if radio is not None:
+            for name, us in radio().items():
+                out[name.replace("_us", "_ms")] = percentiles([v / 1000.0 for v in us])
+        return out
 
     def _picture(self):
         from sim.picture import draw

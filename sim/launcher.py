@@ -62,15 +62,16 @@ class RobotProcesses:
 
 def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=None,
         external=False, tick_timeout_s=5.0, ready_timeout_s=30.0, progress=None,
-        on_started=None, run_id=None, zenoh_config=None):
-    """One run; returns its summary dict. Writes the run files into out_dir."""
+        on_started=None, run_id=None, zenoh_config=None, picture=True):
+    """One run; returns its summary dict. Writes the run files into out_dir
+    (field.png only with picture=True)."""
     os.makedirs(out_dir, exist_ok=True)
     configs = robot_configs(scenario, method)
     if transport == "inproc":
         if clock != "lockstep":
             raise RunError("--transport inproc runs lockstep only")
         return Run(scenario, configs, InprocTransport(configs), out_dir, method,
-                   clock, progress).run()
+                   clock, progress, picture).run()
     run_id = run_id or "r" + secrets.token_hex(4)
     if not all(c.isalnum() or c in "-_" for c in run_id):
         raise RunError("run id %r: use letters, digits, - and _ only" % run_id)
@@ -82,7 +83,8 @@ def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=N
         except ValueError as e:
             raise RunError(str(e))
     listen = listen or "tcp/127.0.0.1:%d" % free_port()
-    zt = ZenohTransport(run_id, [listen], configs, tick_timeout_s)
+    zt = ZenohTransport(run_id, [listen], configs, tick_timeout_s,
+                        stamps=clock == "realtime")
     procs = None
     try:
         zt.open(conf)
@@ -95,7 +97,7 @@ def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=N
         if on_started:
             on_started(run_id, listen, procs)
         zt.wait_ready(ready_timeout_s, procs.all_running if procs else (lambda: True))
-        r = Run(scenario, configs, zt, out_dir, method, clock, progress)
+        r = Run(scenario, configs, zt, out_dir, method, clock, progress, picture)
         summary = r.run()
         summary["run_id"] = run_id
         return summary

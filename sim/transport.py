@@ -4,6 +4,12 @@ Both offer `exchange(tick, sim_ms, inputs, wait)`: deliver each robot its
 radio frames and GNSS message for the tick and return what each robot
 answered, {id: (cmd, tx_frames)}. A robot missing from the answer did not
 reply in time (lockstep) or has not replied yet (realtime).
+
+ZenohTransport(stamps=True) (the launcher sets it for realtime runs) also
+measures the radio's latency from the robots' timestamps (gateway/wire.py):
+`uplink_us`, robot publishing a frame -> the air receiving it, and
+`latency_us`, robot publishing a frame -> a receiving robot handing it to
+its firmware, one value per frame and receiver.
 """
 import threading
 import time
@@ -42,7 +48,7 @@ class InprocTransport:
 class ZenohTransport:
     name = "zenoh"
 
-    def __init__(self, run_id, listen, configs, tick_timeout_s=5.0):
+    def __init__(self, run_id, listen, configs, tick_timeout_s=5.0, stamps=False):
         self.run_id = run_id
         self.listen = listen
         self.configs = {c["robot"]: c for c in configs}
@@ -55,6 +61,9 @@ class ZenohTransport:
         self.alive = set()
         self.left = set()            # robots whose liveliness token went away
         self.session = None
+        self.stamps = {} if stamps else None    # frame -> its sender's stamp
+        self.uplink_us = []
+        self.latency_us = []
 
     def k(self, *parts):
         return wire.key(self.run_id, *parts)
@@ -95,6 +104,10 @@ class ZenohTransport:
         i = self._robot_of(sample.key_expr, 3)
         msg = wire.unpack(sample.payload.to_bytes())
         if i in self.configs and isinstance(msg, list) and len(msg) == 7:
+            if self.stamps is not None and sample.attachment is not None:
+                ages = wire.unpack(sample.attachment.to_bytes())
+                if isinstance(ages, list):
+                    self.latency_us.extend(a for a in ages if isinstance(a, int))
             with self.cond:
                 self.cmd[i] = msg
                 self.cond.notify_all()
@@ -102,8 +115,17 @@ class ZenohTransport:
     def _on_tx(self, sample):
         i = self._robot_of(sample.key_expr, 4)
         if i in self.configs:
+            f = sample.payload.to_bytes()
+            if self.stamps is not None and sample.attachment is not None:
+                att = sample.attachment.to_bytes()
+                t = wire.stamp_ns(att)
+                if t is not None:
+                    self.uplink_us.append((time.monotonic_ns() - t) // 1000)
+                    if len(self.stamps) > 100000:      # frames nobody received
+                        self.stamps.clear()
+                    self.stamps[f] = att
             with self.cond:
-                self.tx[i].append(sample.payload.to_bytes())
+                self.tx[i].append(f)
                 self.cond.notify_all()
 
     def _on_alive(self, sample):
@@ -136,13 +158,22 @@ class ZenohTransport:
         return c is not None and c[0] == tick and len(self.tx[i]) >= c[5] - self.tx_taken[i]
 
     def exchange(self, tick, sim_ms, inputs, wait=True):
+        stamps = self.stamps if not wait else None
         for i in sorted(inputs):
             nmea, rx = inputs[i]
             for f in rx:
-                self.pub_rx[i].put(f)
+                if stamps is None:
+                    self.pub_rx[i].put(f)
+                else:
+                    self.pub_rx[i].put(f, attachment=stamps.get(f))
             self.rx_sent[i] += len(rx)
             self.pub_gnss[i].put(wire.gnss_msg(tick, sim_ms, nmea,
                                                self.rx_sent[i] if wait else -1))
+        if stamps is not None:
+            # the air delivers a frame to all its receivers in one tick
+            for i in inputs:
+                for f in inputs[i][1]:
+                    stamps.pop(f, None)
         out = {}
         deadline = time.monotonic() + (self.tick_timeout_s if wait else 0.0)
         with self.cond:
@@ -163,6 +194,10 @@ class ZenohTransport:
     def gone(self):
         with self.cond:
             return set(self.left)
+
+    def radio_latency(self):
+        """{"uplink_us": [...], "latency_us": [...]} measured so far (stamps=True)."""
+        return {"uplink_us": list(self.uplink_us), "latency_us": list(self.latency_us)}
 
     def end(self):
         if self.session is not None:

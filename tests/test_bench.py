@@ -1,0 +1,106 @@
+"""`ridgelink bench --quick`: finishes in under a minute, prints its table and
+writes bench.json with every section. No assertion on the timings themselves
+(machines are noisy), only that they are there and make sense."""
+import json
+import math
+import time
+
+import pytest
+
+from mpy import unix_binary
+from runs import ridgelink
+
+pytestmark = pytest.mark.slow
+
+
+def _positive(v, what):
+    assert isinstance(v, (int, float)) and math.isfinite(v) and v > 0, (what, v)
+
+
+def _ratio(v, what):
+    # a ratio is None only when its baseline is zero (e.g. no missed deadline at all)
+    assert v is None or (math.isfinite(v) and v > 0), (what, v)
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    t0 = time.monotonic()
+    r = ridgelink("bench", "--quick", "--out", out, timeout=120)
+    wall = time.monotonic() - t0
+    assert r.returncode == 0, r.stderr[-2000:]
+    with open(out / "bench.json") as f:
+        return r, json.load(f), wall
+
+
+def test_quick_bench_finishes_in_under_a_minute(quick):
+    r, res, wall = quick
+    assert wall < 60, wall
+    assert res["mode"] == "quick"
+    for k in ("cpus", "python", "platform"):
+        assert res["machine"][k]
+    assert res["date"][:2] == "20"
+    # the table names every section
+    for words in ("firmware tick", "lockstep", "realtime", "bench.json"):
+        assert words in r.stdout, r.stdout
+
+
+def test_firmware_tick_section(quick):
+    ft = quick[1]["firmware_tick"]
+    assert [c["peers"] for c in ft["cases"]] == [3, 15]
+    have_mp = unix_binary() is not None
+    for c in ft["cases"]:
+        assert c["moving_ticks"] > 0                  # the robot drove its route
+        for name in ("cpython",) + (("micropython",) if have_mp else ()):
+            d = c[name]
+            assert "error" not in d, d
+            for k in ("mean_us", "p50_us", "p99_us"):
+                _positive(d[k], (name, k))
+            assert d["p50_us"] <= d["p99_us"] <= d["max_us"]
+            assert d["peers"] == c["peers"] and d["frames_rx"] > 0
+            # same inputs, same firmware: the same commands as in the recorded run
+            assert d["mismatches"] == 0, (name, c["peers"], d)
+        if not have_mp:
+            assert "not installed" in c["micropython"]["error"]
+    fb = ft["frame_bytes"]
+    assert 10 <= fb["min"] <= fb["mean"] <= fb["max"] <= 48
+    r = ft["ratios"]
+    for peers in ("3", "15"):
+        _ratio(r["micropython_over_cpython"][peers], peers)
+    _positive(r["15_over_3_peers"]["cpython"], "15/3")
+    if have_mp:
+        _positive(r["micropython_over_cpython"]["15"], "mpy/cpy")
+
+
+def test_lockstep_section(quick):
+    ls = quick[1]["lockstep"]
+    got = {(c["robots"], c["transport"]) for c in ls["cases"]}
+    assert got == {(4, "inproc"), (4, "zenoh"), (8, "inproc"), (8, "zenoh")}
+    for c in ls["cases"]:
+        assert c["ticks"] == ls["ticks"] and not c["unresponsive"], c
+        _positive(c["ticks_per_s"], c)
+    for v in ls["ratios"]["zenoh_over_inproc"].values():
+        _positive(v, "zenoh/inproc")
+    for v in ls["ratios"]["8_over_4_robots"].values():
+        _positive(v, "8/4")
+
+
+def test_realtime_section(quick):
+    rt = quick[1]["realtime"]
+    assert [c["robots"] for c in rt["cases"]] == [4, 8]
+    for c in rt["cases"]:
+        assert not c["unresponsive"], c
+        assert c["ticks"] == int(round(rt["seconds"] * rt["hz"]))
+        assert c["deadline_checks"] == c["robots"] * (c["ticks"] - 1)
+        assert 0 <= c["deadline_misses"] <= c["deadline_checks"]
+        assert 0 <= c["late_ticks"] <= c["ticks"]
+        # every robot hears every other robot's frames: one latency per frame
+        # and receiver (a few of the last ticks are still in flight)
+        lat = c["latency_ms"]
+        assert lat["n"] > 0.5 * c["robots"] * (c["robots"] - 1) * c["ticks"], lat
+        for d in (lat, c["uplink_ms"]):
+            _positive(d["p50"], d)
+            assert d["p50"] <= d["p99"] <= d["max"]
+    for key in ("latency_p50", "latency_p99", "uplink_p50", "uplink_p99"):
+        _positive(rt["ratios"]["8_over_4_robots"][key], key)
+    _ratio(rt["ratios"]["8_over_4_robots"]["miss_rate"], "miss_rate")
