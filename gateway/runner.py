@@ -75,6 +75,9 @@ def firmware_class(method):
     if method == "orca":
         from gateway.baselines import OrcaFirmware
         return OrcaFirmware
+    if method == "rvo":
+        from gateway.baselines import RvoFirmware
+        return RvoFirmware
     return Firmware
 
 

@@ -1,6 +1,6 @@
 """Robot configurations (firmware units) built from a scenario and a method."""
 
-METHODS = ("itinerary", "none", "single", "orca")
+METHODS = ("itinerary", "none", "single", "rvo", "orca")
 
 
 def _mm(v):

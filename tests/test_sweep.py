@@ -1,5 +1,5 @@
 """ridgelink sweep: a small sweep of the paper scenario (2 target counts x 2
-seeds x itinerary/none/single) — runs.csv filled, report tables, plots, the
+seeds x every method) — runs.csv filled, report tables, plots, the
 lower bounds, and determinism."""
 import csv
 
@@ -7,11 +7,11 @@ import pytest
 
 from sim import bounds as bounds_mod
 from sim import scenario
+from sim.configs import METHODS
 from sim.sweep import read_rows, report, sweep
 
 TARGETS = (6, 10)
 SEEDS = 2
-METHODS = ("itinerary", "none", "single")
 
 
 @pytest.fixture(scope="module")
@@ -103,16 +103,17 @@ def test_report_tables_and_plots(small):
     assert "40.7–57.9" in md and "2.9–16.8" in md          # the paper's ranges, labelled
     assert "not available here" in md
     assert "seeds: 1..2" in md and "robots: 4" in md
-    # one Table 2 row per target count; Table 3: itinerary vs none per count; bounds per method
+    # one Table 2 row per target count; Table 3: itinerary vs each method per count;
+    # bounds per method
     t2 = md.split("## Table 2")[1].split("## Table 3")[0]
     t3 = md.split("## Table 3")[1].split("## Makespan")[0]
     bt = md.split("## Makespan vs the lower bounds")[1]
     for t in TARGETS:
         assert ("\n| %d | " % t) in t2
-        assert ("\n| %d | none | " % t) in t3
+        for m in ("none", "rvo", "orca"):
+            assert ("\n| %d | %s | " % (t, m)) in t3
         for m in METHODS:
             assert ("\n| %s | %d | " % (m, t)) in bt
-    assert "| rvo |" not in t3 and "| orca |" not in t3      # absent methods omitted
     # the Table 2 numbers come from the rows
     single = [r["makespan_s"] for r in rows if r["method"] == "single" and r["targets"] == 10]
     assert ("| 10 | %.1f [" % (sum(single) / len(single))) in t2
@@ -123,11 +124,16 @@ def test_report_tables_and_plots(small):
 
 def test_report_omits_missing_methods(small, tmp_path):
     _, rows = small
-    report([r for r in rows if r["method"] != "none"], tmp_path, {"scenario": "paper"})
+    report([r for r in rows if r["method"] not in ("none", "rvo")], tmp_path,
+           {"scenario": "paper"})
     md = (tmp_path / "report.md").read_text()
-    assert "| none |" not in md
-    assert "## Table 3" in md and "Needs `itinerary` and at least one other" in md
+    assert "| none |" not in md and "| rvo |" not in md
+    assert "| orca |" in md and "Needs `itinerary`" not in md
     assert (tmp_path / "makespan.png").is_file()
+    report([r for r in rows if r["method"] in ("itinerary", "single")], tmp_path / "two",
+           {"scenario": "paper"})
+    md = (tmp_path / "two" / "report.md").read_text()
+    assert "## Table 3" in md and "Needs `itinerary` and at least one other" in md
 
 
 def test_sweep_is_deterministic(small, tmp_path):
