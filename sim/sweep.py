@@ -26,6 +26,7 @@ import json
 import math
 import os
 import pathlib
+import signal
 import sys
 import tempfile
 import time
@@ -136,6 +137,14 @@ def _clean(v):
     if hasattr(v, "item"):
         v = v.item()
     return v
+
+
+def _worker_signals():
+    # Workers are forked from the CLI, whose handlers turn SIGTERM into
+    # KeyboardInterrupt; the pool ends its workers with SIGTERM, and Ctrl-C
+    # is the parent's to handle.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _task(spec):
@@ -254,7 +263,7 @@ def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, m
     else:
         import multiprocessing as mp
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-        with ctx.Pool(min(jobs, len(specs))) as pool:
+        with ctx.Pool(min(jobs, len(specs)), initializer=_worker_signals) as pool:
             for res in pool.imap_unordered(_task, specs, chunksize=1):
                 take(res)
     wall = time.monotonic() - t0
