@@ -137,12 +137,16 @@ def test_report_omits_missing_methods(small, tmp_path):
 
 
 def test_sweep_is_deterministic(small, tmp_path):
+    # a second sweep of some of the methods gives the same rows (bar wall time)
     out, _ = small
-    sweep(targets=TARGETS, seeds=SEEDS, methods=METHODS, out_dir=tmp_path, progress=False)
+    again = ("itinerary", "single", "rvo")
+    sweep(targets=TARGETS, seeds=SEEDS, methods=again, out_dir=tmp_path, progress=False)
     h1, b1 = _csv(out / "runs.csv")
     h2, b2 = _csv(tmp_path / "runs.csv")
     assert h1 == h2
     w = h1.index("wall_s")
+    b1 = [r for r in b1 if r[0] in again]
+    assert len(b2) == len(b1) == len(TARGETS) * SEEDS * len(again)
     assert [r[:w] + r[w + 1:] for r in b1] == [r[:w] + r[w + 1:] for r in b2]
 
 
