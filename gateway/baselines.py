@@ -38,7 +38,8 @@ class VelocityObstacleFirmware(Firmware):
         self.vel = np.zeros((n, 2))  # estimated peer velocities, m/s (field frame)
         self.seen_ms = [0] * n
         self.adjusting = False
-        self.me_v = np.zeros(2)      # the velocity commanded last tick, m/s
+        self.me_v = np.zeros(2)      # the velocity commanded this tick, m/s
+        self.last_v = np.zeros(2)    # ... and last tick (0 if it did not drive)
         self.my_vel = np.zeros(2)    # the velocity I moved at (from GNSS), m/s
         self.my_last = None          # (s, t, ms) at the last tick
 
@@ -55,6 +56,10 @@ class VelocityObstacleFirmware(Firmware):
                 self.vel[i] = ((cur[0] - old[0]) / 1000.0 / dt, (cur[1] - old[1]) / 1000.0 / dt)
             self.prev[i] = cur
             self.seen_ms[i] = p.heard[i]
+
+    def _control(self):
+        self.last_v, self.me_v = self.me_v, np.zeros(2)
+        return Firmware._control(self)
 
     def _own_velocity(self):
         # measured, not commanded: the body turns in place before it drives
@@ -280,17 +285,19 @@ class RvoFirmware(VelocityObstacleFirmware):
         # other side, and a body that turns in place before it drives never
         # gets anywhere. Turning away from the last velocity costs, and of two
         # equal sides the right one wins, so two robots meeting head-on both
-        # pass on the right.
+        # pass on the right. v_pref itself costs nothing: unconstrained, the
+        # robot follows its route even where the route turns back.
         speed = np.linalg.norm(cand, axis=1)
         cost = np.zeros(len(cand))
-        m = float(np.linalg.norm(self.me_v))
+        m = float(np.linalg.norm(self.last_v))
         if m > 1e-6:
-            cos = (cand @ self.me_v) / (speed * m + 1e-9)
+            cos = (cand @ self.last_v) / (speed * m + 1e-9)
             cost += self.turn_cost * (1.0 - cos) * (speed > 1e-6)
         p = float(np.linalg.norm(pref))
         if p > 1e-6:
             left = (pref[0] * cand[:, 1] - pref[1] * cand[:, 0]) / p
             cost += self.keep_right * np.maximum(0.0, left)
+        cost[np.all(np.abs(cand - pref) < 1e-9, axis=1)] = 0.0
         return cost
 
 

@@ -84,7 +84,8 @@ def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=N
             raise RunError(str(e))
     listen = listen or "tcp/127.0.0.1:%d" % free_port()
     zt = ZenohTransport(run_id, [listen], configs, tick_timeout_s,
-                        stamps=clock == "realtime")
+                        # monotonic stamps compare only on one host
+                        stamps=clock == "realtime" and not external)
     procs = None
     try:
         zt.open(conf)

@@ -141,10 +141,15 @@ def _clean(v):
 
 def _worker_signals():
     # Workers are forked from the CLI, whose handlers turn SIGTERM into
-    # KeyboardInterrupt; the pool ends its workers with SIGTERM, and Ctrl-C
-    # is the parent's to handle.
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    # KeyboardInterrupt (a traceback per worker when the pool ends them with
+    # SIGTERM). SystemExit ends a worker quietly and still runs its cleanup
+    # (the run's temporary folder); Ctrl-C is the parent's to handle.
+    signal.signal(signal.SIGTERM, _worker_exit)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _worker_exit(signum, frame):
+    sys.exit(1)
 
 
 def _task(spec):

@@ -21,6 +21,26 @@ from gateway import wire, zconf
 from gateway.runner import RobotRunner
 
 
+
+class Samples:
+    """Measurements with bounded memory: once `cap` are held, every other one
+    is dropped and only every 2nd (4th, ...) new one is kept, so a long
+    realtime run keeps an evenly thinned sample of the whole run."""
+
+    def __init__(self, cap=1 << 16):
+        self.cap = cap
+        self.values = []
+        self.stride = 1
+        self.n = 0
+
+    def add(self, v):
+        if self.n % self.stride == 0:
+            self.values.append(v)
+            if len(self.values) >= self.cap:
+                self.values = self.values[::2]
+                self.stride *= 2
+        self.n += 1
+
 class RunError(Exception):
     """One-line, user-facing reason a run cannot go on."""
 
@@ -62,8 +82,8 @@ class ZenohTransport:
         self.left = set()            # robots whose liveliness token went away
         self.session = None
         self.stamps = {} if stamps else None    # frame -> its sender's stamp
-        self.uplink_us = []
-        self.latency_us = []
+        self.uplink_us = Samples()
+        self.latency_us = Samples()
 
     def k(self, *parts):
         return wire.key(self.run_id, *parts)
@@ -107,7 +127,9 @@ class ZenohTransport:
             if self.stamps is not None and sample.attachment is not None:
                 ages = wire.unpack(sample.attachment.to_bytes())
                 if isinstance(ages, list):
-                    self.latency_us.extend(a for a in ages if isinstance(a, int))
+                    for a in ages:
+                        if isinstance(a, int):
+                            self.latency_us.add(a)
             with self.cond:
                 self.cmd[i] = msg
                 self.cond.notify_all()
@@ -120,7 +142,7 @@ class ZenohTransport:
                 att = sample.attachment.to_bytes()
                 t = wire.stamp_ns(att)
                 if t is not None:
-                    self.uplink_us.append((time.monotonic_ns() - t) // 1000)
+                    self.uplink_us.add((time.monotonic_ns() - t) // 1000)
                     if len(self.stamps) > 100000:      # frames nobody received
                         self.stamps.clear()
                     self.stamps[f] = att
@@ -197,7 +219,7 @@ class ZenohTransport:
 
     def radio_latency(self):
         """{"uplink_us": [...], "latency_us": [...]} measured so far (stamps=True)."""
-        return {"uplink_us": list(self.uplink_us), "latency_us": list(self.latency_us)}
+        return {"uplink_us": list(self.uplink_us.values), "latency_us": list(self.latency_us.values)}
 
     def end(self):
         if self.session is not None:

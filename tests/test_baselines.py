@@ -73,9 +73,16 @@ def test_time_to_collision():
 @pytest.mark.slow
 @pytest.mark.parametrize("method", BASELINES)
 def test_in_robot_processes_over_zenoh(method, tmp_path):
-    r = ridgelink("run", "paper", "--method", method, "--targets", "15", "--out", tmp_path,
-                  "--quiet")
-    assert r.returncode == 0, r.stderr
-    s = summary(tmp_path)
+    # the same run over Zenoh (robot processes) and in-process: identical
+    outs = {}
+    for transport in ("zenoh", "inproc"):
+        out = tmp_path / transport
+        r = ridgelink("run", "paper", "--method", method, "--targets", "15", "--out", out,
+                      "--transport", transport, "--quiet")
+        assert r.returncode == 0, r.stderr
+        outs[transport] = out
+    s = summary(outs["zenoh"])
     assert s["transport"] == "zenoh" and s["method"] == method
     assert_clean(s)
+    for name in ("trajectory.csv", "events.jsonl"):
+        assert (outs["zenoh"] / name).read_bytes() == (outs["inproc"] / name).read_bytes()
