@@ -177,11 +177,13 @@ class OrcaFirmware(VelocityObstacleFirmware):
 
 
 class RvoFirmware(VelocityObstacleFirmware):
-    """RVO as Van den Berg et al. (2008) select velocities: among sampled
-    admissible velocities the one with the least penalty
-    w / (time to collision) + |v - v_pref|, the time to collision taken in
-    each neighbour's reciprocal velocity obstacle (a velocity v collides if
-    2 v - v_me collides with the neighbour's velocity)."""
+    """RVO as Van den Berg et al. (2008) select velocities: among admissible
+    velocities (a fixed grid over the speed disc, where the paper samples at
+    random) the one with the least penalty w * (1/ttc - 1/horizon)+ +
+    |v - v_pref| (collisions beyond the horizon cost nothing), the time to
+    collision ttc taken in each neighbour's reciprocal velocity obstacle (a
+    velocity v collides if 2 v - v_me collides with the neighbour's
+    velocity; v_me the velocity the robot moved at)."""
     weight = 0.5           # m: the paper's "aggressiveness" w
     turn_cost = 0.3        # m/s per unit of (1 - cos) turned from the last velocity
     keep_right = 0.1       # m/s per m/s of leftward deviation from v_pref

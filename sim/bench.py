@@ -278,25 +278,41 @@ def machine():
 
 
 def bench(quick=False, out="bench"):
-    """Run every section; write out/bench.json; return the results."""
+    """Run every section; write out/bench.json (after each section, so a
+    failure keeps what was measured; "complete" tells); return the results."""
     mode = "quick" if quick else "full"
     cfg = MODES[mode]
-    os.makedirs(out, exist_ok=True)
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as e:
+        raise BenchError("bench --out %s: %s" % (out, e.strerror or e))
     t0 = time.monotonic()
     res = {"mode": mode, "date": datetime.datetime.now(datetime.timezone.utc)
-           .isoformat(timespec="seconds"), "machine": machine(), "settings": cfg}
+           .isoformat(timespec="seconds"), "complete": False, "machine": machine(),
+           "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()}}
+    _write(out, res)
     res["firmware_tick"] = firmware_tick(cfg, out)
     mp = [c["micropython"] for c in res["firmware_tick"]["cases"]
           if "version" in c["micropython"]]
     res["machine"]["micropython"] = mp[0]["version"] if mp else None
+    _write(out, res)
     res["lockstep"] = lockstep_section(cfg, out)
+    _write(out, res)
     res["realtime"] = realtime_section(cfg, out)
     res["wall_s"] = round(time.monotonic() - t0, 1)
-    res["settings"] = {k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()}
-    with open(os.path.join(out, "bench.json"), "w") as f:
-        json.dump(res, f, indent=1)
-        f.write("\n")
+    res["complete"] = True
+    _write(out, res)
     return res
+
+
+def _write(out, res):
+    path = os.path.join(out, "bench.json")
+    try:
+        with open(path, "w") as f:
+            json.dump(res, f, indent=1)
+            f.write("\n")
+    except OSError as e:
+        raise BenchError("bench --out %s: %s" % (out, e.strerror or e))
 
 
 # -- the table ----------------------------------------------------------------------

@@ -160,9 +160,10 @@ def _bench(a):
     except (BenchError, ScenarioError, RunError) as e:
         return _fail(e)
     except OSError as e:
-        return _fail("bench --out %s: %s" % (a.out, e.strerror or e))
+        return _fail("bench: %s" % (e.strerror or e))
     except KeyboardInterrupt:
-        sys.stderr.write("\nridgelink: interrupted; robot processes stopped\n")
+        sys.stderr.write("\nridgelink: interrupted; what it started is stopped, "
+                         "bench.json has the sections done\n")
         return 130
     print(table(res))
     print("results in %s" % os.path.abspath(os.path.join(a.out, "bench.json")))

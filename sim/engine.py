@@ -6,8 +6,9 @@ waits for every robot's command, carries the radio frames, then steps the
 physics. Realtime: ticks are paced by the wall clock and nobody waits.
 
 A realtime run's summary has a "realtime" section: deadline misses (robot
-i misses tick k when its command for tick k has not reached the sim when
-the sim starts tick k+1, so its body moves on an older command), how late
+i misses tick k when its command for tick k has not reached the sim by the
+time the sim, at tick k+1, has sent that tick's inputs and moves the bodies,
+so its body moves on an older command), how late
 the sim's own ticks started against the wall-clock schedule, and (over
 Zenoh) the radio's latency from the robots' timestamps.
 """

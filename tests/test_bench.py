@@ -37,7 +37,7 @@ def test_quick_bench_finishes_in_under_a_minute(quick):
     r, res, wall = quick
     # the requirement (about 25 s here, so there is headroom)
     assert wall < 60, wall
-    assert res["mode"] == "quick"
+    assert res["mode"] == "quick" and res["complete"] is True
     for k in ("cpus", "python", "platform"):
         assert res["machine"][k]
     assert res["date"][:2] == "20"
@@ -105,3 +105,12 @@ def test_realtime_section(quick):
     for key in ("latency_p50", "latency_p99", "uplink_p50", "uplink_p99"):
         _positive(rt["ratios"]["8_over_4_robots"][key], key)
     _ratio(rt["ratios"]["8_over_4_robots"]["miss_rate"], "miss_rate")
+
+
+def test_unwritable_out_is_one_line(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    r = ridgelink("bench", "--quick", "--out", blocker / "bench", timeout=60)
+    assert r.returncode != 0
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "bench --out" in lines[0], r.stderr
