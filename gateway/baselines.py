@@ -28,6 +28,14 @@ from firmware.plan import WP_ENTRY, WP_LANE
 from firmware.robot import Firmware
 
 
+def _velocity(old, cur):
+    """m/s between two (s mm, t mm, ms) samples; None if no time passed."""
+    if old is None or cur[2] <= old[2]:
+        return None
+    dt = (cur[2] - old[2]) / 1000.0
+    return np.array([(cur[0] - old[0]) / 1000.0 / dt, (cur[1] - old[1]) / 1000.0 / dt])
+
+
 class VelocityObstacleFirmware(Firmware):
     horizon_s = 2.0           # how far ahead collisions are avoided
 
@@ -50,10 +58,9 @@ class VelocityObstacleFirmware(Firmware):
             if self.seen_ms[i] == p.heard[i]:
                 continue
             cur = (p.s[i], p.t[i], p.heard[i])
-            old = self.prev[i]
-            if old is not None and cur[2] > old[2]:
-                dt = (cur[2] - old[2]) / 1000.0
-                self.vel[i] = ((cur[0] - old[0]) / 1000.0 / dt, (cur[1] - old[1]) / 1000.0 / dt)
+            v = _velocity(self.prev[i], cur)
+            if v is not None:
+                self.vel[i] = v
             self.prev[i] = cur
             self.seen_ms[i] = p.heard[i]
 
@@ -64,11 +71,9 @@ class VelocityObstacleFirmware(Firmware):
     def _own_velocity(self):
         # measured, not commanded: the body turns in place before it drives
         cur = (self.s, self.t, self.now)
-        old = self.my_last
-        if old is not None and cur[2] > old[2]:
-            dt = (cur[2] - old[2]) / 1000.0
-            self.my_vel = np.array([(cur[0] - old[0]) / 1000.0 / dt,
-                                    (cur[1] - old[1]) / 1000.0 / dt])
+        v = _velocity(self.my_last, cur)
+        if v is not None:
+            self.my_vel = v
         self.my_last = cur
 
     def _avoid(self):
@@ -202,9 +207,10 @@ class RvoFirmware(VelocityObstacleFirmware):
         self.vo_stuck_ms = 0
         self.escape_until = -1
 
+    def _perturbed(self, pref):
+        return pref       # no perturbation needed: the dance cost breaks symmetries
+
     def _solve(self, pref, route):
-        # no perturbation needed: the dance cost below breaks the symmetries
-        pref = route
         pos, vel = self._neighbours()
         if len(pos) == 0:
             self.vo_stuck_ms = 0

@@ -1,17 +1,15 @@
 """Run code and test modules under the real MicroPython interpreters from PyPI."""
 import os
 import pathlib
-import shutil
 import subprocess
-import sys
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 FW_TESTS = ROOT / "tests" / "fw"
 
 
 def unix_binary():
-    here = pathlib.Path(sys.executable).parent / "micropython"
-    return str(here) if here.exists() else shutil.which("micropython")
+    from sim.bench import micropython_binary
+    return micropython_binary()
 
 
 def run_unix(args, timeout=600):
