@@ -103,11 +103,11 @@ def _radio(sc, a):
 def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock="lockstep",
          listen=None, external=False, tick_timeout=5.0, ready_timeout=30.0, quiet=False,
          run_id=None, zenoh_config=None):
-    from sim import report
-    from sim.configs import METHODS
-    from sim.launcher import run
+    from sim.studies import report
+    from sim.running.configs import METHODS
+    from sim.running.launcher import run
     from sim.scenario import ScenarioError, load
-    from sim.transport import RunError
+    from sim.running.transport import RunError
     if method not in METHODS:
         return _fail("unknown method %r (choose from %s)" % (method, ", ".join(METHODS)))
     try:
@@ -131,7 +131,7 @@ def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock=
 
 
 def _sweep(a):
-    from sim.sweep import sweep
+    from sim.studies.sweep import sweep
     try:
         targets = tuple(int(v) for v in a.targets.split(",") if v.strip())
     except ValueError:
@@ -152,9 +152,9 @@ def _sweep(a):
 
 
 def _bench(a):
-    from sim.bench import BenchError, bench, table
+    from sim.studies.bench import BenchError, bench, table
     from sim.scenario import ScenarioError
-    from sim.transport import RunError
+    from sim.running.transport import RunError
     try:
         res = bench(quick=a.quick, out=a.out)
     except (BenchError, ScenarioError, RunError) as e:

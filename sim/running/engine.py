@@ -20,12 +20,12 @@ import numpy as np
 from firmware.itinerary import DONE
 from firmware.robot import Counters
 from gateway.runner import AVOID_COUNTERS
-from sim.air import Air
-from sim.geometry import FieldGeometry
-from sim.gnss_inject import GnssInjector
-from sim.metrics import Metrics
-from sim.outputs import RunFiles
-from sim.physics import Bodies
+from sim.world.air import Air
+from sim.world.geometry import FieldGeometry
+from sim.world.gnss_inject import GnssInjector
+from sim.world.metrics import Metrics
+from sim.running.outputs import RunFiles
+from sim.world.physics import Bodies
 
 # summary names of the decisions (conflict types of the paper, Section 2.2)
 DECISIONS = {"defer_1a": "1a", "defer_1b": "1b", "wait_1": "1_wait", "stop_2": "2",
@@ -242,7 +242,7 @@ class Run:
         return out
 
     def _picture(self):
-        from sim.picture import draw
+        from sim.studies.picture import draw
         paths = [np.array(p) for p in zip(*self.path_log)] if self.path_log else []
         draw(str(self.files.dir / "field.png"), self.geo, self.targets, self.metrics.sprayed,
              paths, self.garages,

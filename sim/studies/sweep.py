@@ -1,6 +1,6 @@
 """``ridgelink sweep``: target counts x seeds x methods, in-process runs on all
 cores, one CSV row per run, and a report in the form of the paper's Tables 2
-and 3 (Xu et al. 2024) with the lower bounds of :mod:`sim.bounds`.
+and 3 (Xu et al. 2024) with the lower bounds of :mod:`sim.studies.bounds`.
 
 API::
 
@@ -47,7 +47,7 @@ TAIL_COLUMNS = ["collisions", "crop_damage", "sprayed", "targets_total", "comple
 
 
 def _avoid_types():
-    from sim.engine import DECISIONS
+    from sim.running.engine import DECISIONS
     return list(DECISIONS.values())
 
 
@@ -157,9 +157,9 @@ def _task(spec):
     sc = _scenario(spec)
     try:
         if spec["kind"] == "solo":
-            from sim.bounds import solo_time
+            from sim.studies.bounds import solo_time
             return spec, solo_time(sc, spec["robot"])
-        from sim.launcher import run
+        from sim.running.launcher import run
         with tempfile.TemporaryDirectory(prefix="ridgelink-sweep-") as d:
             s = run(sc, spec["method"], d, transport="inproc")
         return spec, _clean(s)
@@ -211,8 +211,8 @@ def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, m
     """Run every (targets, seed, method) in-process on ``jobs`` worker processes
     (default: all cores), write runs.csv, the per-run summaries and the report;
     return the rows, ordered by (targets, seed, method order)."""
-    from sim.bounds import bounds
-    from sim.configs import METHODS
+    from sim.studies.bounds import bounds
+    from sim.running.configs import METHODS
     from sim.scenario import load
 
     methods = list(METHODS) if methods is None else list(methods)

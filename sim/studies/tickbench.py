@@ -4,7 +4,7 @@
 # the same inputs:
 #   python tickbench.py DIR [REPEATS]
 #   MICROPYPATH=<repo root> micropython -X heapsize=64M tickbench.py DIR [REPEATS]
-# DIR holds what sim/bench.py recorded: config.txt, ticks.txt, inputs.bin.
+# DIR holds what sim/studies/bench.py recorded: config.txt, ticks.txt, inputs.bin.
 # Prints one line "tickbench key=value ...": per-tick times in ns of the
 # fastest repeat (each repeat is a fresh firmware) and the number of ticks
 # whose motor command differs from the recorded run (0: same behaviour).

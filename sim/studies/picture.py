@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import FieldGeometry
+from sim.world.geometry import FieldGeometry
 
 
 def draw(path_png, geometry: FieldGeometry, targets, sprayed, paths, garages, title=""):

@@ -5,14 +5,14 @@ Three sections, each with ratios against a baseline measured in the same run
 
 - firmware tick: one robot's inputs (NMEA, peers' itinerary frames) are
   recorded in an in-process run of the paper field with 4 and 16 robots (3
-  and 15 peers), then replayed through a fresh firmware by sim/tickbench.py,
+  and 15 peers), then replayed through a fresh firmware by sim/studies/tickbench.py,
   the same script under CPython and under MicroPython (unix port): µs per
   `Firmware.tick`, fastest of a few repeats; bytes per itinerary frame.
 - lockstep: ticks per second of whole runs, robot processes over Zenoh vs
   in-process, 4 and 16 robots.
 - realtime: a fleet of robot processes at 10 Hz on the wall clock: missed
   deadlines, the sim's own late ticks and the itinerary latency (see
-  sim/engine.py and sim/transport.py for the definitions).
+  sim/running/engine.py and sim/running/transport.py for the definitions).
 
 Every run uses the paper field with the paper's load per robot: 35 targets
 per 4 robots (35 * robots / 4, random, seed 1).
@@ -27,11 +27,11 @@ import sys
 import time
 
 import firmware
-from sim.configs import robot_configs
-from sim.engine import DECISIONS, Run
-from sim.launcher import run as launch
+from sim.running.configs import robot_configs
+from sim.running.engine import DECISIONS, Run
+from sim.running.launcher import run as launch
 from sim.scenario import load
-from sim.transport import InprocTransport
+from sim.running.transport import InprocTransport
 
 SCENARIO = "paper"
 PEERS = (3, 15)

@@ -9,9 +9,9 @@ import subprocess
 import sys
 import time
 
-from sim.configs import robot_configs
-from sim.engine import Run
-from sim.transport import InprocTransport, RunError, ZenohTransport
+from sim.running.configs import robot_configs
+from sim.running.engine import Run
+from sim.running.transport import InprocTransport, RunError, ZenohTransport
 
 
 def free_port():

@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 
-from sim import nmea
+from sim.world import nmea
 
 FIX_QUALITY = {"rtk": 4, "float": 5, "dgps": 2, "gps": 1, "none": 0}
 _RMC_MODE = {4: "R", 5: "F", 2: "D", 1: "A", 0: "N"}

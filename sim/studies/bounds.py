@@ -41,7 +41,7 @@ def solo_scenario(sc, i):
 def solo_time(sc, i):
     """Makespan (s) of robot ``i`` alone doing its own targets, or None if
     that solo run does not finish within the scenario's max_time."""
-    from sim.launcher import run
+    from sim.running.launcher import run
     with tempfile.TemporaryDirectory(prefix="ridgelink-solo-") as d:
         s = run(solo_scenario(sc, i), "itinerary", d, transport="inproc")
     return None if s["makespan_s"] is None else float(s["makespan_s"])

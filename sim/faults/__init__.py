@@ -1,0 +1,1 @@
+"""Faults: the schedule, the injectors (radio, GNSS, processes, transport) and the run checker."""

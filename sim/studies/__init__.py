@@ -1,0 +1,1 @@
+"""Studies over many runs: sweeps, chaos, bench, lower bounds, reports and pictures."""

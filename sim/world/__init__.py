@@ -1,0 +1,1 @@
+"""The world: field geometry, bodies, the air, GNSS injection and NMEA, ground-truth metrics."""
