@@ -8,7 +8,7 @@ FW_TESTS = ROOT / "tests" / "fw"
 
 
 def unix_binary():
-    from sim.bench import micropython_binary
+    from sim.studies.bench import micropython_binary
     return micropython_binary()
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from gateway.baselines import time_to_collision
 from runs import assert_clean, ridgelink, summary
-from sim.launcher import run
+from sim.running.launcher import run
 from sim.scenario import load
 
 BASELINES = ("rvo", "orca")

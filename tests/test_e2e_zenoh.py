@@ -7,7 +7,7 @@ import os
 import pytest
 
 from runs import KILL, assert_clean, pid_alive, ridgelink, summary
-from sim.launcher import run
+from sim.running.launcher import run
 from sim.scenario import load
 
 pytestmark = pytest.mark.slow

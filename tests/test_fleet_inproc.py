@@ -10,7 +10,7 @@ import tempfile
 
 import pytest
 
-from sim.launcher import run
+from sim.running.launcher import run
 from sim.scenario import load
 
 pytestmark = pytest.mark.slow

@@ -1,4 +1,4 @@
-"""Property tests of firmware.gnss against sim.nmea (CPython, hypothesis)."""
+"""Property tests of firmware.gnss against sim.world.nmea (CPython, hypothesis)."""
 import math
 import os
 import sys
@@ -10,7 +10,7 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 from firmware.gnss import LocalFrame, NmeaReader  # noqa: E402
-from sim import nmea  # noqa: E402
+from sim.world import nmea  # noqa: E402
 
 TOL_MM = 5
 TALKERS = ("GP", "GN", "GL", "GA", "BD", "GB")

@@ -16,7 +16,7 @@ if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
 from firmware.gnss import LocalFrame, NmeaReader  # noqa: E402
-from sim import nmea  # noqa: E402
+from sim.world import nmea  # noqa: E402
 
 # The guest keeps the collector off: this WASI build cannot see pointers held
 # in wasm locals, so a collection inside a function may free live objects

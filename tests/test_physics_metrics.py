@@ -1,4 +1,4 @@
-"""sim.geometry, sim.physics, sim.metrics, sim.picture."""
+"""sim.world.geometry, sim.world.physics, sim.world.metrics, sim.studies.picture."""
 import json
 import math
 import os
@@ -11,9 +11,9 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 
-from sim.geometry import FieldGeometry  # noqa: E402
-from sim.metrics import Metrics  # noqa: E402
-from sim.physics import Bodies  # noqa: E402
+from sim.world.geometry import FieldGeometry  # noqa: E402
+from sim.world.metrics import Metrics  # noqa: E402
+from sim.world.physics import Bodies  # noqa: E402
 
 PAPER = dict(a1=(0.0, -9.0), b1=(16.0, -9.0), spacing=1.0, rows=19)
 
@@ -326,7 +326,7 @@ def test_picture_rotated(tmp_path):
     paths = [np.vstack([garages[i], g.row_ends(i + 1)[0], g.row_ends(i + 1)[1]])
              for i in range(4)]
     out = tmp_path / "field.png"
-    from sim.picture import draw
+    from sim.studies.picture import draw
     draw(out, g, targets, sprayed, paths, garages, title="rotated 137°")
     data = out.read_bytes()
     assert data.startswith(b"\x89PNG")

@@ -4,7 +4,7 @@ import socket
 import pytest
 
 from runs import assert_clean, ridgelink, summary
-from sim.launcher import run
+from sim.running.launcher import run
 from sim.scenario import load
 
 

@@ -5,10 +5,10 @@ import csv
 
 import pytest
 
-from sim import bounds as bounds_mod
+from sim.studies import bounds as bounds_mod
 from sim import scenario
-from sim.configs import METHODS
-from sim.sweep import read_rows, report, sweep
+from sim.running.configs import METHODS
+from sim.studies.sweep import read_rows, report, sweep
 
 TARGETS = (6, 10)
 SEEDS = 2
@@ -152,7 +152,7 @@ def test_sweep_is_deterministic(small, tmp_path):
 
 def test_progress_lines_and_bad_arguments(tmp_path):
     import io
-    from sim.sweep import Progress
+    from sim.studies.sweep import Progress
     buf = io.StringIO()
     bar = Progress(3, "runs", stream=buf, every_s=0.0, total_weight=6.0)
     for w in (3.0, 2.0, 1.0):

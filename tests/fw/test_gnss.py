@@ -12,7 +12,7 @@ if not IS_MICROPYTHON:
         sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 
 from firmware.gnss import NmeaReader, LocalFrame
-from sim import nmea
+from sim.world import nmea
 
 PAPER = (34.2, 117.2)           # origin of the paper scenario
 TOL_MM = 5                      # contract: <= 5 mm within 2 km

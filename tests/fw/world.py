@@ -8,7 +8,7 @@ from firmware.gnss import LocalFrame
 from firmware.robot import Config, Firmware
 import math
 
-from sim import nmea
+from sim.world import nmea
 
 ORIGIN = (34.2, 117.2)
 
