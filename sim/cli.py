@@ -32,6 +32,11 @@ def _parser():
                    help="radio delay in seconds (overrides [radio] delay)")
     r.add_argument("--radio-range", type=float, metavar="M",
                    help="radio range in metres, 0 = unlimited (overrides [radio] range)")
+    r.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                   help='a fault, e.g. "partition at=60 duration=30 groups=0,1/2,3" '
+                        '(repeatable; the keys of a [[faults]] table)')
+    r.add_argument("--max-time", type=float, metavar="S",
+                   help="seconds of sim time before the run is stopped (overrides [timing] max_time)")
     r.add_argument("--transport", choices=("zenoh", "inproc"), default="zenoh")
     r.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
     r.add_argument("--out", required=True, help="output folder")
@@ -56,7 +61,25 @@ def _parser():
     w.add_argument("--robots", type=int, help="number of robots (overrides the scenario)")
     w.add_argument("--scenario", default=None, help="scenario file or name (default: paper)")
     w.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
+    w.add_argument("--max-time", type=float, metavar="S",
+                   help="seconds of sim time before a run is stopped (overrides [timing] max_time)")
     w.add_argument("--out", default="sweep", help="output folder (default %(default)s)")
+
+    c = sub.add_parser("chaos", help="many runs under seeded fault schedules, judged by the "
+                                      "checker: chaos.csv + report.md")
+    c.add_argument("--runs", type=int, default=20, help="number of runs (default %(default)s)")
+    c.add_argument("--seed", type=int, default=1, help="seed: run r uses scenario seed S + r")
+    c.add_argument("--scenario", default=None, help="scenario file or name (default: paper)")
+    c.add_argument("--robots", type=int, help="number of robots (overrides the scenario)")
+    c.add_argument("--targets", type=int, help="number of random targets (overrides the scenario)")
+    c.add_argument("--faults", help="comma-separated fault kinds to draw from (default: all "
+                                    "this machine can inject)")
+    c.add_argument("--intensity", choices=("low", "medium", "high"), default="medium")
+    c.add_argument("--method", default="itinerary", help="method of every run")
+    c.add_argument("--max-time", type=float, metavar="S",
+                   help="seconds of sim time before a run is stopped (overrides [timing] max_time)")
+    c.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
+    c.add_argument("--out", default="chaos", help="output folder (default %(default)s)")
 
     n = sub.add_parser("bench", help="firmware tick time (CPython, MicroPython), lockstep "
                                       "ticks/s (zenoh vs inproc), realtime fleet deadlines "
@@ -100,12 +123,25 @@ def _radio(sc, a):
         setattr(sc.radio, name, v)
 
 
+def max_time(sc, v):
+    """--max-time S onto a scenario."""
+    from sim.scenario import ScenarioError
+    if v is None:
+        return
+    if not v > 0:
+        raise ScenarioError("--max-time = %r: must be > 0 (seconds of sim time)" % v)
+    sc.timing.max_time = v
+
+
 def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock="lockstep",
          listen=None, external=False, tick_timeout=5.0, ready_timeout=30.0, quiet=False,
          run_id=None, zenoh_config=None):
+    from sim.faults.checker import one_line
+    from sim.faults.schedule import needs_zenoh
     from sim.studies import report
     from sim.running.configs import METHODS
     from sim.running.launcher import run
+    from sim.running.outputs import OutputError, prepare
     from sim.scenario import ScenarioError, load
     from sim.running.transport import RunError
     if method not in METHODS:
@@ -113,21 +149,31 @@ def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock=
     try:
         sc = load(scenario_path, robots=robots, targets=targets, seed=seed)
         _radio(sc, a)
+        max_time(sc, getattr(a, "max_time", None))
+        sc.add_faults(getattr(a, "fault", []))
+        zenoh_kinds = needs_zenoh(sc.faults)
+        if zenoh_kinds and transport != "zenoh":
+            raise ScenarioError("fault %s needs robot processes: use --transport zenoh"
+                                % ", ".join(zenoh_kinds))
+        prepare(out)
         summary = run(sc, method, out, transport=transport, clock=clock, listen=listen,
                       external=external, tick_timeout_s=tick_timeout,
                       ready_timeout_s=ready_timeout, run_id=run_id,
                       zenoh_config=zenoh_config,
                       progress=None if quiet else report.progress)
-    except (ScenarioError, RunError) as e:
+    except (ScenarioError, RunError, OutputError) as e:
         return _fail(e)
     except KeyboardInterrupt:
         sys.stderr.write("\nridgelink: interrupted; robot processes stopped\n")
         return 130
+    v = summary["verdict"]
     if not quiet:
         report.clear_progress()
         print(report.table(summary))
         print("outputs in %s" % os.path.abspath(out))
-    return 0
+    else:
+        print(one_line(v))
+    return 0 if v["safe"] and v["live"] else 1
 
 
 def _sweep(a):
@@ -140,8 +186,11 @@ def _sweep(a):
     if a.robots is not None and a.robots < 1:
         return _fail("--robots must be >= 1, got %d" % a.robots)
     try:
+        if a.max_time is not None and not a.max_time > 0:
+            return _fail("--max-time = %r: must be > 0 (seconds of sim time)" % a.max_time)
         sweep(a.scenario, targets=targets, seeds=a.seeds, seed_base=a.seed_base,
-              methods=methods, robots=a.robots, out_dir=a.out, jobs=a.jobs)
+              methods=methods, robots=a.robots, out_dir=a.out, jobs=a.jobs,
+              max_time=a.max_time)
     except ValueError as e:
         return _fail(e)
     except KeyboardInterrupt:
@@ -149,6 +198,39 @@ def _sweep(a):
         return 130
     print("runs.csv and report.md in %s" % os.path.abspath(a.out))
     return 0
+
+
+def _chaos(a):
+    from sim.running.configs import METHODS
+    from sim.scenario import ScenarioError
+    from sim.studies.chaos import ChaosError, chaos
+    if a.method not in METHODS:
+        return _fail("unknown method %r (choose from %s)" % (a.method, ", ".join(METHODS)))
+    for name in ("robots", "targets"):
+        v = getattr(a, name)
+        if v is not None and v < (1 if name == "robots" else 0):
+            return _fail("--%s must be >= %d, got %d" % (name, 1 if name == "robots" else 0, v))
+    if a.max_time is not None and not a.max_time > 0:
+        return _fail("--max-time = %r: must be > 0 (seconds of sim time)" % a.max_time)
+    kinds = [k.strip() for k in a.faults.split(",") if k.strip()] if a.faults else None
+    try:
+        rows = chaos(a.runs, a.seed, scenario=a.scenario, robots=a.robots, targets=a.targets,
+                     kinds=kinds, intensity=a.intensity, jobs=a.jobs, out_dir=a.out,
+                     max_time=a.max_time, method=a.method)
+    except (ChaosError, ScenarioError) as e:
+        return _fail(e)
+    except KeyboardInterrupt:
+        sys.stderr.write("\nridgelink: interrupted\n")
+        return 130
+    bad = [r for r in rows if not (r["safe"] and r["live"])]
+    for r in bad:
+        print("run %d FAILED (%s, %s): %s" % (r["run"], "unsafe" if not r["safe"] else "not live",
+                                              r["violations"], r["folder"]))
+        print("  replay: %s" % r["command"])
+    print("%d runs: %d unsafe, %d not live; chaos.csv and report.md in %s" % (
+        len(rows), sum(1 for r in rows if not r["safe"]), sum(1 for r in rows if not r["live"]),
+        os.path.abspath(a.out)))
+    return 1 if bad else 0
 
 
 def _bench(a):
@@ -187,6 +269,8 @@ def main(argv=None):
         return _sweep(a)
     if a.command == "bench":
         return _bench(a)
+    if a.command == "chaos":
+        return _chaos(a)
     if a.command == "demo":
         return _run(a, None, "itinerary", None, None, None, a.out, a.transport)
     if a.command == "run":

@@ -22,13 +22,14 @@ import dataclasses
 import importlib.resources
 import math
 import pathlib
+import re
 import tomllib
 from dataclasses import dataclass, field as _dcfield
 
 __all__ = [
     "ScenarioError", "Field", "Robots", "Targets", "Timing", "Radio", "Gnss",
     "Scenario", "paper_path", "builtin", "builtin_names", "load", "from_dict",
-    "FIXES", "ASSIGNMENTS",
+    "FIXES", "ASSIGNMENTS", "resolved_toml",
 ]
 
 FIXES = ("rtk", "float", "dgps", "gps", "none")
@@ -102,6 +103,7 @@ class Robots:
     radius: float         # m
     turn_rate: float      # deg/s
     garage: list[tuple[float, float]]   # exactly `count` slots after loading
+    cmd_timeout: float = 0.3            # s: the motor watchdog (a body stops on older commands)
 
 
 @dataclass
@@ -123,6 +125,7 @@ class Timing:
     spray: float          # s per target
     safe_distance: float  # m
     max_time: float       # s of sim time before a run is stopped
+    stall_time: float = 60.0  # s: no live robot moved for so long with work left -> the run ends
 
 
 @dataclass
@@ -150,10 +153,39 @@ class Scenario:
     radio: Radio
     gnss: Gnss
     seed: int
+    faults: list = _dcfield(default_factory=list)   # [sim.faults.schedule.Fault]
 
     def to_dict(self) -> dict:
         """JSON-able dict (tuples become lists); ``from_dict`` reads it back."""
-        return _jsonable(dataclasses.asdict(self))
+        faults = self.faults
+        try:
+            self.faults = []
+            d = _jsonable(dataclasses.asdict(self))
+        finally:
+            self.faults = faults
+        if faults:
+            d["faults"] = [f.as_dict() for f in faults]
+        else:
+            d.pop("faults")
+        return d
+
+    def add_faults(self, specs, label="--fault"):
+        """Append faults given as --fault SPEC strings (one-line ScenarioError)."""
+        from sim.faults import schedule
+        raw = []
+        for spec in specs:
+            try:
+                raw.append(schedule.parse_spec(spec))
+            except ValueError as e:
+                raise ScenarioError(f"{label} {_fmt(spec)}: {e}") from None
+        for k, (spec, f) in enumerate(zip(specs, raw)):
+            def err(where, value, why, spec=spec):
+                # "[[faults]][0] (loss) p" -> "p": the spec already names the fault
+                where = re.sub(r"^\[\[faults\]\]\[\d+\]( \(\w+\))? ?", "", where) or "fault"
+                return ScenarioError(f"{label} {_fmt(spec)}: {where} = {_fmt(value)}: {why}")
+            fault = schedule.validate([f], self.robots.count, err)[0]
+            fault.index = len(self.faults)
+            self.faults.append(fault)
 
 
 def _jsonable(v):
@@ -220,13 +252,13 @@ def _one_line(e) -> str:
 # section -> allowed keys (None = no paper default; handled specially)
 _SCHEMA = {
     "field": ("a1", "b1", "spacing", "rows", "headland", "origin"),
-    "robots": ("count", "priorities", "speed", "radius", "turn_rate", "garage"),
+    "robots": ("count", "priorities", "speed", "radius", "turn_rate", "garage", "cmd_timeout"),
     "targets": ("count", "seed", "assignment", "points", "owners"),
-    "timing": ("tick", "spray", "safe_distance", "max_time"),
+    "timing": ("tick", "spray", "safe_distance", "max_time", "stall_time"),
     "radio": ("loss", "delay", "range"),
     "gnss": ("rate", "noise", "fix"),
 }
-_TOP_KEYS = ("name", "seed", "description")
+_TOP_KEYS = ("name", "seed", "description", "faults")
 
 
 def _fmt(v) -> str:
@@ -326,7 +358,11 @@ def load(path=None, *, robots=None, targets=None, seed=None) -> Scenario:
             if stem in BUILTINS and "/" not in stem and "\\" not in stem:
                 p, label, source = builtin(stem), stem + ".toml", stem
             else:
-                label = source = str(path)   # let _read_toml report "No such file"
+                label = source = str(path)
+                if not p.exists() and "/" not in str(path):
+                    raise ScenarioError(
+                        f"{path}: no such scenario file, and not a built-in scenario "
+                        f"(built-ins: {', '.join(BUILTINS)})")
     raw = _read_toml(p, label)
     default_name = pathlib.Path(str(path)).stem if path is not None else "paper"
     return _build(raw, _Ctx(label), source, default_name,
@@ -468,8 +504,18 @@ def _build(raw, ctx, source, default_name, *, robots=None, targets=None, seed=No
     if headland < need - 1e-9:
         raise ctx.err("field", "headland", headland,
                       f"must be >= 2 * radius + {_LANE_MARGIN} = {need:g} m (robots need a lane outside the crop)")
+    for i in range(len(garage)):
+        for j in range(i):
+            d = math.dist(garage[i], garage[j])
+            if d < 2.0 * radius - 1e-9:
+                raise ctx.err(S, f"garage[{i}]", list(garage[i]),
+                              f"is {d:.3f} m from garage[{j}] = {_fmt(list(garage[j]))}: robots of "
+                              f"radius {radius:g} m would overlap (slots at least {2 * radius:g} m apart)")
+    cmd_timeout = _num(ctx, S, "cmd_timeout", val(S, "cmd_timeout"))
+    if cmd_timeout <= 0:
+        raise ctx.err(S, "cmd_timeout", cmd_timeout, "must be > 0")
     rob = Robots(count=count, priorities=priorities, speed=speed, radius=radius,
-                 turn_rate=turn_rate, garage=garage)
+                 turn_rate=turn_rate, garage=garage, cmd_timeout=cmd_timeout)
 
     # -- targets
     S = "targets"
@@ -550,7 +596,13 @@ def _build(raw, ctx, source, default_name, *, robots=None, targets=None, seed=No
     max_time = _num(ctx, S, "max_time", val(S, "max_time"))
     if max_time <= 0:
         raise ctx.err(S, "max_time", max_time, "must be > 0")
-    tim = Timing(tick=tick, spray=spray, safe_distance=safe, max_time=max_time)
+    stall = _num(ctx, S, "stall_time", val(S, "stall_time"))
+    if stall <= 0:
+        raise ctx.err(S, "stall_time", stall, "must be > 0")
+    if cmd_timeout < tick - 1e-9:
+        raise ctx.err("robots", "cmd_timeout", cmd_timeout,
+                      f"must be >= the tick ({tick:g} s): a body would stop between commands")
+    tim = Timing(tick=tick, spray=spray, safe_distance=safe, max_time=max_time, stall_time=stall)
 
     # -- radio
     S = "radio"
@@ -586,8 +638,38 @@ def _build(raw, ctx, source, default_name, *, robots=None, targets=None, seed=No
     else:
         run_seed = tseed
 
+    # -- faults
+    faults = []
+    if "faults" in raw:
+        from sim.faults import schedule
+
+        def ferr(where, value, why):
+            return ScenarioError(f"{ctx.label}: {where} = {_fmt(value)}: {why}")
+        faults = schedule.validate(raw["faults"], count, ferr)
+
     return Scenario(name=name, source=source, field=fld, robots=rob, targets=tgt,
-                    timing=tim, radio=rad, gnss=gn, seed=run_seed)
+                    timing=tim, radio=rad, gnss=gn, seed=run_seed, faults=faults)
+
+
+def resolved_toml(sc: Scenario) -> str:
+    """The scenario as TOML with every default filled in (garages, priorities,
+    random targets written out as explicit points), so loading it repeats the run."""
+    import json
+    d = sc.to_dict()
+    src = d.pop("source")
+    d["targets"]["assignment"] = "explicit"
+    faults = d.pop("faults", [])
+    # JSON numbers, strings, booleans and arrays are TOML inline values
+    v = lambda x: json.dumps(x)
+    out = [f"# resolved scenario of a ridgelink run (from {src}): every value the run used;",
+           "# `ridgelink run` on this file repeats the run (random targets written out)"]
+    out += [f"{k} = {v(x)}" for k, x in d.items() if not isinstance(x, dict)]
+    for sec, body in d.items():
+        if isinstance(body, dict):
+            out += ["", f"[{sec}]"] + [f"{k} = {v(x)}" for k, x in body.items()]
+    for f in faults:
+        out += ["", "[[faults]]"] + [f"{k} = {v(x)}" for k, x in f.items()]
+    return "\n".join(out) + "\n"
 
 
 def _extend_garage(garage, count):
@@ -615,9 +697,14 @@ def _outside(fld: Field, p) -> str:
         return f"is {al:.3f} m along the rows, outside the row ends 0..{L:.3f} m"
     k = round(off / fld.spacing)
     k = min(fld.rows - 1, max(0, k))
-    if abs(off - k * fld.spacing) > fld.spacing / 2.0 + _TOL:
+    lateral = abs(off - k * fld.spacing)
+    if lateral > fld.spacing / 2.0 + _TOL:
         return (f"is {off:.3f} m from row 1 across the rows, outside rows 1..{fld.rows} "
                 f"(spacing {fld.spacing:g} m)")
+    if lateral >= fld.spacing / 2.0 - _TOL and 0 < off < (fld.rows - 1) * fld.spacing:
+        return (f"lies on the crop row halfway between working paths {k + 1} and "
+                f"{k + 2 if off > k * fld.spacing else k}: its row is ambiguous "
+                f"(move it towards one of them)")
     return ""
 
 

@@ -124,6 +124,13 @@ class Fault:
         d["injected"] = dict(sorted(self.stats.items()))
         return d
 
+    def __eq__(self, other):
+        return (isinstance(other, Fault) and self.index == other.index
+                and self.as_dict() == other.as_dict())
+
+    def __hash__(self):
+        return hash((self.index, self.spec()))
+
     def __repr__(self):
         return "Fault(%s)" % self.spec()
 

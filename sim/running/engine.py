@@ -3,7 +3,19 @@ measured. Transport-independent, so zenoh and inproc runs are identical.
 
 Lockstep (default): each tick the sim sends every robot its GNSS message,
 waits for every robot's command, carries the radio frames, then steps the
-physics. Realtime: ticks are paced by the wall clock and nobody waits.
+physics. Realtime: ticks are paced by the wall clock and nobody waits; a
+frame goes through the air the moment it reaches the sim (the transport's
+`forward` hook), so with no delay it reaches its receivers within
+milliseconds, as a real radio's would.
+
+Faults (sim/faults/schedule.py): radio kinds act in the air, GNSS kinds in
+the GNSS injection, process and transport kinds in the transport
+(`fault_start` / `fault_end`; robots it reports `offline()` get nothing and
+are not waited for). Each fault's start and end is an event. The motor
+watchdog stops a body whose last command is older than `cmd_timeout`. A run
+ends when every live robot is home, at max_time, or when no live robot has
+moved for `stall_time` with work left (a `stalled` violation); the checker
+(sim/faults/checker.py) then gives the verdict.
 
 A realtime run's summary has a "realtime" section: deadline misses (robot
 i misses tick k when its command for tick k has not reached the sim by the
@@ -13,13 +25,16 @@ the sim's own ticks started against the wall-clock schedule, and (over
 Zenoh) the radio's latency from the robots' timestamps.
 """
 import math
+import threading
 import time
 
 import numpy as np
 
-from firmware.itinerary import DONE
+from firmware.itinerary import DONE, NO_FIX
 from firmware.robot import Counters
 from gateway.runner import AVOID_COUNTERS
+from sim.faults import checker
+from sim.faults.schedule import GNSS, RADIO, ZENOH_ONLY
 from sim.world.air import Air
 from sim.world.geometry import FieldGeometry
 from sim.world.gnss_inject import GnssInjector
@@ -70,13 +85,36 @@ class Run:
         self.metrics = Metrics(self.geo, r.radius, self.targets, tm.spray, self.tick_ms,
                                self.garages, home_tolerance=r.radius)
         rd, g = scenario.radio, scenario.gnss
-        self.air = Air(n, scenario.seed, rd.loss, rd.delay, rd.range, self.tick_s)
-        self.gnss = GnssInjector(f.origin, g.rate, self.tick_s, g.noise, g.fix, scenario.seed)
+        self.faults = list(scenario.faults)
+        radio = [x for x in self.faults if x.kind in RADIO]
+        gnss = [x for x in self.faults if x.kind in GNSS]
+        # realtime: frames go through the air as they arrive (see _forward)
+        self.forwarding = clock == "realtime" and hasattr(transport, "forward")
+        air_extra = {"faults": radio} if radio else {}
+        if self.forwarding:
+            air_extra["base_ticks"] = 0
+        self.air = Air(n, scenario.seed, rd.loss, rd.delay, rd.range, self.tick_s, **air_extra)
+        self.gnss = GnssInjector(f.origin, g.rate, self.tick_s, g.noise, g.fix, scenario.seed,
+                                 **({"faults": gnss} if gnss else {}))
+        self.lock = threading.Lock()        # the air and the bodies, against _forward
         self.files = RunFiles(out_dir)
+        self.files.scenario(scenario)
         self.states = [0] * n
         self.counters = [[0] * len(Counters.NAMES) for _ in range(n)]
         self.unresponsive = {}          # robot -> t_ms it was given up
         self.last_v = np.zeros((n, 2))
+        # the motor controllers: the last command each body got, and when
+        self.cmd_v = np.zeros((n, 2))
+        self.cmd_spray = np.zeros(n, dtype=bool)
+        self.cmd_ms = np.full(n, -(1 << 40), dtype=np.int64)
+        self.cmd_timeout_ms = int(round(r.cmd_timeout * 1000))
+        self.watchdog_stops = [0] * n
+        self._watchdog_on = [False] * n
+        self.stall_ms = int(round(tm.stall_time * 1000))
+        self.moved_ms = 0               # last time a live robot moved (or a fault changed)
+        self.stalled = None             # the stalled violation, when the run ended so
+        self.history = []               # collisions and crop damage, for the checker
+        self.killed = {}                # robot -> t_ms a kill fault took it
         self.path_log = []              # true positions per tick, for the picture
         self.tick = 0
         self.max_ticks = int(math.ceil(tm.max_time / self.tick_s))
@@ -86,46 +124,149 @@ class Run:
     def _live(self):
         return [k for k, i in enumerate(self.ids) if i not in self.unresponsive]
 
+    def _offline(self):
+        off = getattr(self.transport, "offline", None)
+        return off() if off is not None else set()
+
+    def _receivers(self, offline):
+        return [self.ids[q] for q in self._live() if self.ids[q] not in offline]
+
     def step(self):
         k, t_ms = self.tick, self.tick * self.tick_ms
+        self._faults(t_ms)
         b = self.bodies
         live = self._live()
+        offline = self._offline()
         speed = np.hypot(self.last_v[:, 0], self.last_v[:, 1])
         nmea = self.gnss.sentences(k, t_ms / 1000.0, b.pos, b.heading, speed)
-        due = self.air.due(k)
-        inputs = {self.ids[j]: (nmea[j], due.get(self.ids[j], [])) for j in live}
+        with self.lock:
+            due = self.air.due(k)
+        inputs = {self.ids[j]: (nmea[j], due.get(self.ids[j], []))
+                  for j in live if self.ids[j] not in offline}
         answers = self.transport.exchange(k, t_ms, inputs, wait=self.clock == "lockstep")
-        v = np.zeros((len(self.ids), 2))
-        spray = np.zeros(len(self.ids), dtype=bool)
         gone = self.transport.gone()
-        for j in live:
-            i = self.ids[j]
-            a = answers.get(i)
-            if self.clock == "realtime" and k > 0:
-                self.deadline_checks += 1
-                if a is None or a[0][0] < k - 1:
-                    self.deadline_misses += 1
-            if a is None:
-                if self.clock == "lockstep" or i in gone:
-                    self._give_up(j, t_ms, "left" if i in gone else "timeout")
-                continue
-            cmd, tx = a
-            v[j] = (cmd[1] / 1000.0, cmd[2] / 1000.0)
-            spray[j] = bool(cmd[3])
-            self.states[j] = cmd[4]
-            self._decisions(j, t_ms, cmd[6])
-            receivers = [self.ids[q] for q in live]
-            for frame in tx:
-                self.air.transmit(k, i, frame, b.pos, receivers)
-        b.step(v)
-        self.last_v = v
+        receivers = self._receivers(offline)
+        with self.lock:
+            for j in live:
+                i = self.ids[j]
+                a = answers.get(i) if i in inputs else None
+                if self.clock == "realtime" and k > 0 and i in inputs:
+                    self.deadline_checks += 1
+                    if a is None or a[0][0] < k - 1:
+                        self.deadline_misses += 1
+                if a is None:
+                    if i in gone or (self.clock == "lockstep" and i in inputs):
+                        self._give_up(j, t_ms, "left" if i in gone else "timeout")
+                    continue
+                cmd, tx = a
+                self.cmd_v[j] = (cmd[1] / 1000.0, cmd[2] / 1000.0)
+                self.cmd_spray[j] = bool(cmd[3])
+                self.cmd_ms[j] = cmd[0] * self.tick_ms
+                self.states[j] = cmd[4]
+                self._decisions(j, t_ms, cmd[6])
+                for frame in tx:
+                    self.air.transmit(k, i, frame, b.pos, receivers)
+            v, spray = self._motors(t_ms)
+            b.step(v)
+            self.last_v = v
+            self.tick += 1
         self.path_log.append(b.pos.copy())
         done = np.array([s == DONE for s in self.states])
         t_next = t_ms + self.tick_ms
         for ev in self.metrics.update(t_next, b.pos, spray, done):
+            if ev["type"] in ("collision", "crop_damage"):
+                self.history.append(ev)
             self.files.event(ev)
         self.files.trajectory(t_next, self.ids, b.pos, b.heading, self.states)
-        self.tick += 1
+        self._stall(t_next)
+
+    def _motors(self, t_ms):
+        """The velocities the bodies drive this tick: each body's last command
+        while it is younger than cmd_timeout, else stop (the watchdog)."""
+        fresh = (t_ms - self.cmd_ms) <= self.cmd_timeout_ms
+        fresh &= self.bodies.active
+        for j in range(len(self.ids)):
+            moving = bool(self.cmd_v[j].any()) or bool(self.cmd_spray[j])
+            if not fresh[j] and moving and self.bodies.active[j]:
+                if not self._watchdog_on[j]:
+                    self._watchdog_on[j] = True
+                    self.watchdog_stops[j] += 1
+                    self.files.event({"t_ms": t_ms, "type": "watchdog", "robot": self.ids[j],
+                                      "cmd_age_ms": int(t_ms - self.cmd_ms[j])})
+            elif fresh[j]:
+                self._watchdog_on[j] = False
+        v = np.where(fresh[:, None], self.cmd_v, 0.0)
+        return v, self.cmd_spray & fresh
+
+    def _forward(self, sender, frame):
+        """Realtime: a frame reached the sim; through the air at once, and the
+        copies due now straight to their receivers (the transport's thread)."""
+        with self.lock:
+            if sender not in self.ids or sender in self.unresponsive:
+                return
+            receivers = self._receivers(self._offline())
+            self.air.transmit(self.tick, sender, frame, self.bodies.pos, receivers)
+            now = self.air.due(self.tick)
+        for i, frames in now.items():
+            self.transport.deliver(i, frames)
+
+    def _faults(self, t_ms):
+        """Start and end the scheduled faults whose time has come."""
+        for f in self.faults:
+            if not f.started and t_ms >= f.start_ms:
+                f.started = True
+                self.moved_ms = t_ms
+                if f.kind in ZENOH_ONLY:
+                    self.transport.fault_start(f)
+                if f.kind == "kill":
+                    for i in self._hit(f):
+                        self.killed.setdefault(i, t_ms)
+                self.files.event(self._fault_event(f, t_ms, "start"))
+            if f.started and not f.ended and f.end_ms is not None and t_ms >= f.end_ms:
+                self._end_fault(f, t_ms)
+        for i in self.killed:
+            j = self.ids.index(i)
+            if i not in self.unresponsive:
+                self._give_up(j, t_ms, "killed")
+
+    def _end_fault(self, f, t_ms, why=None):
+        f.ended = True
+        self.moved_ms = t_ms
+        if f.kind in ZENOH_ONLY:
+            self.transport.fault_end(f)
+        ev = self._fault_event(f, t_ms, "end")
+        ev["injected"] = dict(sorted(f.stats.items()))
+        if why:
+            ev["reason"] = why
+        self.files.event(ev)
+
+    def _hit(self, f):
+        return [i for i in self.ids if f.hits(i)]
+
+    @staticmethod
+    def _fault_event(f, t_ms, phase):
+        return {"t_ms": t_ms, "type": "fault", "fault": f.kind, "phase": phase,
+                "index": f.index, "spec": f.spec()}
+
+    def _stall(self, t_ms):
+        """No live robot that still has work moved for stall_time: the run is stuck."""
+        home = self.metrics.home_ms
+        working = [j for j in self._live() if home[j] < 0]
+        b = self.bodies
+        if any(b.speed[j] > 0 or b.turning[j] for j in working):
+            self.moved_ms = t_ms
+        elif working and t_ms - self.moved_ms >= self.stall_ms:
+            self.stalled = {"t_ms": t_ms, "type": "stalled",
+                            "robots": [self.ids[j] for j in working],
+                            "where": [[round(float(b.pos[j][0]), 3), round(float(b.pos[j][1]), 3)]
+                                      for j in working],
+                            "since_ms": self.moved_ms}
+            no_fix = [self.ids[j] for j in working if self.states[j] == NO_FIX]
+            if no_fix:
+                self.stalled["why"] = ("robots %s have no usable GNSS fix: the firmware needs "
+                                       "RTK fixed or float (GGA quality 4 or 5)"
+                                       % ",".join(str(i) for i in no_fix))
+            self.files.event(dict(self.stalled))
 
     def _give_up(self, j, t_ms, why):
         i = self.ids[j]
@@ -158,8 +299,10 @@ class Run:
         t0 = time.monotonic()
         wall_next = t0
         last_report = 0.0
+        if self.forwarding:
+            self.transport.forward = self._forward
         try:
-            while self.tick < self.max_ticks and not self.finished():
+            while self.tick < self.max_ticks and not self.finished() and self.stalled is None:
                 if self.clock == "realtime":
                     self.late_ms.append((time.monotonic() - wall_next) * 1000.0)
                 self.step()
@@ -169,6 +312,12 @@ class Run:
                 if self.progress and time.monotonic() - last_report > 0.5:
                     last_report = time.monotonic()
                     self.progress(self)
+            if self.forwarding:
+                self.transport.forward = None
+            t_end = self.tick * self.tick_ms
+            for f in self.faults:
+                if f.started and not f.ended:
+                    self._end_fault(f, t_end, "the run ended")
             wall = time.monotonic() - t0
             summary = self.summary(wall)
             self.files.summary(summary)
@@ -201,17 +350,20 @@ class Run:
                 "frames_tx": c["frames_tx"], "frames_rx": c["frames_rx"],
                 "frames_rejected": c["frames_rejected"], "nmea_rejected": c["nmea_rejected"],
                 "unresponsive": i in self.unresponsive,
+                "watchdog_stops": self.watchdog_stops[j],
             })
         unsprayed = [{"target": t, "owner": self.owners[t],
                       "x": float(self.targets[t][0]), "y": float(self.targets[t][1])}
                      for t in range(len(self.targets)) if not m.sprayed[t]]
-        complete = self.finished() and not self.unresponsive
+        complete = (self.finished() and not self.unresponsive
+                    and bool(m.sprayed.all()))
         out = {
             "method": self.method, "seed": self.sc.seed, "scenario": self.sc.name,
             "robots": n, "transport": self.transport.name, "clock": self.clock,
             "makespan_s": m.makespan_ms / 1000.0 if m.makespan_ms >= 0 else None,
             "complete": complete,
             "timed_out": self.tick >= self.max_ticks and not self.finished(),
+            "stalled": self.stalled is not None,
             "sim_time_s": self.tick * self.tick_ms / 1000.0,
             "collisions": m.collisions, "crop_damage": m.crop_damage,
             "min_distance_m": round(float(m.min_distance_m), 4) if n > 1 else None,
@@ -220,9 +372,14 @@ class Run:
             "avoidance": total, "per_robot": per,
             "unresponsive": sorted(self.unresponsive),
             "frames": {"sent": self.air.sent, "delivered": self.air.delivered,
-                       "lost": self.air.lost, "out_of_range": self.air.out_of_range},
+                       "lost": self.air.lost, "out_of_range": self.air.out_of_range,
+                       "fault_dropped": self.air.dropped, "duplicated": self.air.duplicated,
+                       "corrupted": int(sum(self.air.corrupted_to))},
             "wall_s": round(wall_s, 3),
         }
+        if self.faults:
+            out["faults"] = [f.report() for f in self.faults]
+        out["verdict"] = checker.verdict(self, out)
         if self.clock == "realtime":
             out["realtime"] = self._realtime()
         return out

@@ -1,8 +1,36 @@
 """Files every run writes (DESIGN.md contract): summary.json,
-trajectory.csv, events.jsonl, and field.png."""
+trajectory.csv, events.jsonl, scenario.toml (the resolved scenario) and
+field.png; the launcher adds one log per robot process."""
 import json
 import math
 import pathlib
+
+# what a run leaves in its folder: removed before a new run re-uses it
+RUN_FILES = ("summary.json", "trajectory.csv", "events.jsonl", "scenario.toml", "field.png",
+             "replay.html", "run.mcap", "timeline.png")
+RUN_GLOBS = ("robot-*.log", "robot-*.nvs")
+
+
+class OutputError(Exception):
+    """One-line reason the output folder cannot be used."""
+
+
+def prepare(out_dir):
+    """Make `out_dir` ready for a run: created if needed, an earlier run's
+    files removed (nothing else is touched)."""
+    d = pathlib.Path(out_dir)
+    if d.exists() and not d.is_dir():
+        raise OutputError("--out %s: is a file, not a folder" % out_dir)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        for name in RUN_FILES:
+            (d / name).unlink(missing_ok=True)
+        for pattern in RUN_GLOBS:
+            for p in d.glob(pattern):
+                p.unlink()
+    except OSError as e:
+        raise OutputError("--out %s: %s" % (out_dir, e.strerror or e))
+    return d
 
 
 class RunFiles:
@@ -22,6 +50,12 @@ class RunFiles:
 
     def event(self, ev):
         self.events.write(json.dumps(ev, sort_keys=True) + "\n")
+
+    def scenario(self, sc):
+        """The resolved scenario: every value the run used, so that
+        `ridgelink run DIR/scenario.toml` repeats it."""
+        from sim.scenario import resolved_toml
+        (self.dir / "scenario.toml").write_text(resolved_toml(sc))
 
     def summary(self, summary):
         with open(self.dir / "summary.json", "w") as f:

@@ -35,7 +35,7 @@ def solo_scenario(sc, i):
                                  garage=[tuple(r.garage[i])])
     targets = dataclasses.replace(t, count=len(pts), assignment="explicit",
                                   points=pts, owners=[0] * len(pts))
-    return dataclasses.replace(sc, robots=robots, targets=targets)
+    return dataclasses.replace(sc, robots=robots, targets=targets, faults=[])
 
 
 def solo_time(sc, i):

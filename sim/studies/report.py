@@ -58,6 +58,8 @@ def table(s):
                      _fmt(s["makespan_s"]), s["collisions"], s["crop_damage"],
                      s["targets_sprayed"], s["targets_total"], fr["sent"], fr["delivered"],
                      fr["lost"], s["wall_s"]))
+    from sim.faults.checker import one_line
+    lines.append(one_line(s["verdict"]))
     if s["unresponsive"]:
         left = ", ".join("#%d (R%d) at (%.2f, %.2f)" % (u["target"], u["owner"], u["x"], u["y"])
                          for u in s["unsprayed"])

@@ -122,8 +122,11 @@ class Progress:
 
 def _scenario(spec):
     from sim.scenario import load
-    return load(spec["scenario"], robots=spec["robots"], targets=spec["targets"],
-                seed=spec["seed"])
+    sc = load(spec["scenario"], robots=spec["robots"], targets=spec["targets"],
+              seed=spec["seed"])
+    if spec.get("max_time"):
+        sc.timing.max_time = spec["max_time"]
+    return sc
 
 
 def _clean(v):
@@ -207,7 +210,7 @@ def _cost(spec):
 
 
 def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, methods=None,
-          robots=None, out_dir="sweep", jobs=None, progress=True):
+          robots=None, out_dir="sweep", jobs=None, progress=True, max_time=None):
     """Run every (targets, seed, method) in-process on ``jobs`` worker processes
     (default: all cores), write runs.csv, the per-run summaries and the report;
     return the rows, ordered by (targets, seed, method order)."""
@@ -239,7 +242,8 @@ def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, m
     specs = []
     for t in targets:
         for s in seed_list:
-            common = {"scenario": scenario_path, "robots": robots, "targets": t, "seed": s}
+            common = {"scenario": scenario_path, "robots": robots, "targets": t, "seed": s,
+                      "max_time": max_time}
             for m in methods:
                 specs.append(dict(common, kind="run", method=m))
             if "single" not in methods:
@@ -276,7 +280,8 @@ def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, m
     rows = []
     for t in targets:
         for s in seed_list:
-            sc = load(scenario_path, robots=robots, targets=t, seed=s)
+            sc = _scenario({"scenario": scenario_path, "robots": robots, "targets": t,
+                            "seed": s, "max_time": max_time})
             single = runs[(t, s, "single")]["makespan_s"]
             solo = [solos[(t, s, i)] for i in range(n_robots)]
             b = bounds(sc, single, solo=solo)

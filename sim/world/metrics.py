@@ -45,6 +45,14 @@ class Metrics:
 
         self._contact = np.zeros((n, n), dtype=bool)  # pair currently overlapping
         self._in_crop = np.zeros(n, dtype=bool)       # robot currently damaging crop
+        # a target is a plant on a ridge beside the path: it is sprayed from
+        # its projection onto its nearest working path (Eq. 22-24)
+        if m:
+            ts, tt = geometry.to_field(self.targets)
+            self._target_s = ts
+            self._target_t = (geometry.nearest_row(self.targets) - 1) * geometry.spacing
+        else:
+            self._target_s = self._target_t = np.zeros(0)
         self._spray_target = np.full(n, -1, dtype=np.int64)
         self._spray_count = np.zeros(n, dtype=np.int64)
 
@@ -107,8 +115,12 @@ class Metrics:
 
         # -- spraying ---------------------------------------------------------
         if self.targets.shape[0]:
-            tdiff = pos[:, None, :] - self.targets[None, :, :]
-            tdist = np.hypot(tdiff[..., 0], tdiff[..., 1])
+            # the robot stands on the target's working path within the
+            # tolerance of the target's projection onto it
+            rs, rt = self.geometry.to_field(pos)
+            ds = np.abs(rs[:, None] - self._target_s[None, :])
+            dt = np.abs(rt[:, None] - self._target_t[None, :])
+            tdist = np.where(dt <= self.spray_tolerance, ds, np.inf)
             for i in range(self.n):
                 if not spray[i]:
                     self._spray_target[i] = -1

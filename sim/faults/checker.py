@@ -1,0 +1,119 @@
+"""The run checker: a verdict from the history, not from the firmware's beliefs.
+
+After a run, ground truth (collisions and crop damage as the sim measured
+them from the true positions, sprays, homecomings) and the fault schedule
+decide (Jepsen-style):
+
+- `safe`: no collision and no crop damage.
+- `live`: every target sprayed and every robot home, or each target left
+  and each robot not home explained by a fault: its robot was killed, or a
+  fault that takes a robot out of the work (pause, disconnect, GNSS off,
+  stuck or degraded below RTK float) hit it until the end of the run.
+- `violations`: what went wrong and when: collision, crop_damage, stalled,
+  timed_out, unsprayed (unexplained), not_home (unexplained), and broken
+  invariants: a corrupted frame some firmware did not reject
+  (`corrupt_accepted`), a fault whose start (end) time the run reached but
+  which never started (ended) (`fault_not_started` / `fault_not_ended`).
+"""
+
+# faults that take a robot out of the work while they last
+DISABLING = ("kill", "pause", "disconnect", "gnss_off", "gnss_stuck")
+
+
+def _disables(f):
+    if f.kind == "gnss_degraded":
+        return f.params.get("quality") != "float"
+    return f.kind in DISABLING
+
+
+def explanation(run, robot, t_end):
+    """The fault that explains why `robot` did not finish, or None."""
+    if robot in run.killed:
+        for f in run.faults:
+            if f.kind == "kill" and f.started and f.hits(robot):
+                return f.spec()
+    for f in run.faults:
+        if f.started and f.hits(robot) and _disables(f) and (f.end_ms is None or f.end_ms >= t_end):
+            return f.spec()
+    return None
+
+
+def verdict(run, summary):
+    m = run.metrics
+    t_end = run.tick * run.tick_ms
+    violations = []
+    for ev in run.history:
+        v = {"t_ms": ev["t_ms"], "type": ev["type"]}
+        if ev["type"] == "collision":
+            v["robots"] = [run.ids[k] for k in ev["robots"]]
+        else:
+            v["robot"] = run.ids[ev["robot"]]
+        v["x"], v["y"] = round(ev["x"], 3), round(ev["y"], 3)
+        violations.append(v)
+    safe = m.collisions == 0 and m.crop_damage == 0
+
+    why_robot = {i: explanation(run, i, t_end) for i in run.ids}
+    unexplained, explained = [], {}
+    for t in range(len(run.targets)):
+        if m.sprayed[t]:
+            continue
+        owner = run.owners[t]
+        why = why_robot.get(owner)
+        if why is None:
+            unexplained.append(t)
+        else:
+            explained[t] = why
+    not_home = [i for j, i in enumerate(run.ids) if m.home_ms[j] < 0]
+    not_home_unexplained = [i for i in not_home if why_robot[i] is None]
+    if run.stalled is not None and (unexplained or not_home_unexplained):
+        violations.append(dict(run.stalled))
+    elif summary.get("timed_out") and (unexplained or not_home_unexplained):
+        violations.append({"t_ms": t_end, "type": "timed_out",
+                           "robots": not_home_unexplained})
+    if unexplained:
+        violations.append({"t_ms": t_end, "type": "unsprayed", "targets": unexplained})
+    if not_home_unexplained:
+        violations.append({"t_ms": t_end, "type": "not_home", "robots": not_home_unexplained})
+
+    # invariants of the instrument itself
+    corrupted = getattr(run.air, "corrupted_to", None)
+    if corrupted:
+        items = corrupted.items() if isinstance(corrupted, dict) else enumerate(corrupted)
+        for i, n in items:
+            if not n or i not in run.ids:
+                continue
+            j = run.ids.index(i)
+            rejected = summary["per_robot"][j]["frames_rejected"]
+            if rejected < n and i not in run.unresponsive:
+                violations.append({"t_ms": t_end, "type": "corrupt_accepted", "robot": i,
+                                   "corrupted": int(n), "rejected": int(rejected)})
+    for f in run.faults:
+        if t_end > f.start_ms and not f.started:
+            violations.append({"t_ms": t_end, "type": "fault_not_started", "fault": f.spec()})
+        if f.started and not f.ended:
+            violations.append({"t_ms": t_end, "type": "fault_not_ended", "fault": f.spec()})
+    live = not unexplained and not not_home_unexplained
+    violations.sort(key=lambda v: v["t_ms"])
+    return {"safe": bool(safe), "live": bool(live),
+            "violations": violations,
+            "unexplained_unsprayed": unexplained,
+            "explained_unsprayed": {str(t): w for t, w in sorted(explained.items())}}
+
+
+def one_line(v):
+    """The verdict as one line for the printed summary."""
+    if v["safe"] and v["live"]:
+        return "verdict: safe and live"
+    words = []
+    kinds = {}
+    for x in v["violations"]:
+        kinds[x["type"]] = kinds.get(x["type"], 0) + 1
+    what = ", ".join("%s x%d" % (k, n) if n > 1 else k for k, n in sorted(kinds.items()))
+    words.append("safe" if v["safe"] else "UNSAFE")
+    words.append("live" if v["live"] else "NOT LIVE")
+    line = "verdict: %s (%s)" % (", ".join(words), what)
+    for x in v["violations"]:
+        if x.get("why"):
+            line += "; " + x["why"]
+            break
+    return line
