@@ -709,12 +709,18 @@ def _outside(fld: Field, p) -> str:
 
 
 def _random_targets(fld: Field, n: int, robots: int, seed: int):
-    """n targets on working path lines, each owned by a uniformly random robot.
+    """n targets beside the working paths, each owned by a uniformly random robot.
 
-    numpy.random.default_rng(seed): rows uniform in 1..rows, distance along the row
-    uniform in [0.5, L - 0.5] m rounded to the mm, then owners uniform in
-    0..robots-1. The points do not depend on the robot count (only the owners do),
-    so --robots 1 sees the same targets. World coordinates are rounded to the mm."""
+    Plants stand on the ridges beside the furrow a robot drives in, so a target
+    is a working path drawn uniformly, a distance along it, and a lateral
+    offset from its line. numpy.random.default_rng(seed): rows uniform in
+    1..rows, distance along the row uniform in [0.5, L - 0.5] m rounded to the
+    mm, owners uniform in 0..robots-1; the lateral offsets, uniform within
+    +-0.4 * spacing (so the nearest working path is still the one drawn), come
+    from their own stream default_rng([seed, 0x1A7]) (the owner draw uses no
+    random bits with one robot, so a shared stream would move them). The
+    points do not depend on the robot count (only the owners do), so
+    --robots 1 sees the same targets. World coordinates are rounded to the mm."""
     if n <= 0:
         return [], []
     import numpy as np
@@ -724,8 +730,9 @@ def _random_targets(fld: Field, n: int, robots: int, seed: int):
     js = rng.integers(1, fld.rows + 1, size=n)
     ds = np.round(rng.uniform(0.5, L - 0.5, size=n), 3)
     owners = rng.integers(0, robots, size=n)
+    lateral = np.random.default_rng([seed, 0x1A7]).uniform(-0.4, 0.4, size=n) * fld.spacing
     pts = []
-    for j, d in zip(js.tolist(), ds.tolist()):
-        x, y = fld.world(d, (j - 1) * fld.spacing)
+    for j, d, o in zip(js.tolist(), ds.tolist(), lateral.tolist()):
+        x, y = fld.world(d, (j - 1) * fld.spacing + o)
         pts.append((round(x, 3) + 0.0, round(y, 3) + 0.0))   # + 0.0: no -0.0
     return pts, [int(o) for o in owners.tolist()]

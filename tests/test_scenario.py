@@ -15,7 +15,7 @@ from sim.scenario import ScenarioError  # noqa: E402
 
 
 def _on_row(field, p, tol=1e-3):
-    """(j, along) if p lies on a working path line within the row ends, else None."""
+    """(j, along) if p lies within `tol` of a working path line within the row ends, else None."""
     al, off = field.local(*p)
     k = round(off / field.spacing)
     if not 0 <= k <= field.rows - 1:
@@ -150,18 +150,22 @@ def test_targets_deterministic_per_seed():
 def test_targets_known_values_seed1():
     # pins the generator (numpy default_rng / PCG64 is stable across versions and machines)
     t = sc.load().targets
-    assert t.points[:3] == [(3.552, -1.0), (4.435, 0.0), (11.755, 5.0)]
+    assert t.points[:3] == [(3.552, -1.007), (4.435, -0.311), (11.755, 4.681)]
     assert t.owners[:5] == [1, 2, 3, 1, 0]
 
 
 @pytest.mark.parametrize("name", ["paper", "rotated"])
 @pytest.mark.parametrize("seed", [1, 2, 99])
-def test_targets_on_row_lines(name, seed):
+def test_targets_beside_row_lines(name, seed):
+    # plants on the ridges: within 0.4 spacing of their working path, some of them far off it
     s = sc.load(name, seed=seed, targets=200)
     f = s.field
     rows_seen = set()
+    offsets = []
     for p in s.targets.points:
-        hit = _on_row(f, p)
+        hit = _on_row(f, p, tol=0.4 * f.spacing + 1e-3)
+        al, off = f.local(*p)
+        offsets.append(abs(off - round(off / f.spacing) * f.spacing))
         assert hit is not None, p
         j, al = hit
         assert 0.5 - 1e-3 <= al <= f.length - 0.5 + 1e-3
@@ -171,6 +175,7 @@ def test_targets_on_row_lines(name, seed):
         assert abs(p[1] * 1000 - round(p[1] * 1000)) < 1e-6
     assert len(rows_seen) > 10
     assert set(s.targets.owners) == {0, 1, 2, 3}
+    assert max(offsets) > 0.3 * f.spacing and min(offsets) < 0.05 * f.spacing
 
 
 def test_zero_targets():
@@ -377,4 +382,4 @@ def test_vertical_rows_any_orientation(tmp_path):
     f = s.field
     assert f.row(3)[0] == pytest.approx((-2.0, 0.0))
     for pt in s.targets.points:
-        assert _on_row(f, pt) is not None
+        assert _on_row(f, pt, tol=0.4 * f.spacing + 1e-3) is not None
