@@ -3,10 +3,17 @@
 It fetches its configuration from the sim, declares its liveliness token,
 then ticks the firmware on every GNSS message (as on real hardware, GNSS at
 10 Hz drives the control loop) and publishes its motor command and radio
-frames. It ends when the sim says the run is over, when the sim disappears,
-or on SIGINT / SIGTERM; the session is always closed.
+frames. It ends when the sim says the run is over, when the sim has been
+gone for `timeout_s` (a lost router is retried meanwhile: a router restart or
+a cut link is survived), or on SIGINT / SIGTERM; the session is always
+closed.
+
+The configuration query carries a nonce of this process: the sim hands a
+robot id to one process only, and a second process asking for the same id
+is refused (RobotError, one line).
 """
 import queue
+import secrets
 import signal
 import sys
 import threading
@@ -27,12 +34,15 @@ _END = object()
 
 
 class RobotProcess:
-    def __init__(self, robot, run, connect, timeout_s=10.0, rx_wait_s=5.0):
+    def __init__(self, robot, run, connect, timeout_s=10.0, rx_wait_s=5.0, nvs_path=None):
         self.id = robot
         self.run_id = run
         self.connect = connect
         self.timeout_s = timeout_s
         self.rx_wait_s = rx_wait_s
+        self.nvs_path = nvs_path
+        self.nonce = secrets.token_bytes(8)
+        self.sim_lost = None         # monotonic time the sim's token went, None while it is up
         self.events = queue.Queue()
         self.rx = []
         self.rx_t = []               # sender's stamp (ns) per frame, or None
@@ -47,11 +57,14 @@ class RobotProcess:
         deadline = time.monotonic() + self.timeout_s
         sel = self.k("robot", self.id, "config")
         while time.monotonic() < deadline:
-            for reply in session.get(sel, timeout=1.0):
+            for reply in session.get(sel, payload=self.nonce, timeout=1.0):
                 if reply.ok is not None:
                     cfg = msgpack.unpackb(reply.ok.payload.to_bytes())
                     if isinstance(cfg, dict):
                         return cfg
+                elif reply.err is not None:
+                    raise RobotError("the sim refused robot %d: %s" % (
+                        self.id, reply.err.payload.to_bytes().decode(errors="replace")))
             time.sleep(0.2)
         raise RobotError("no ridgelink run %r with a robot %d at %s (no configuration within %.0f s)"
                          % (self.run_id, self.id, self.connect, self.timeout_s))
@@ -65,15 +78,23 @@ class RobotProcess:
             self.rx_cond.notify_all()
 
     def _on_sim(self, sample):
-        if sample.kind == zenoh.SampleKind.DELETE:
-            self.reason = "the sim went away"
-            self.events.put(_END)
+        # the sim's token goes with the sim, or while we cannot reach the
+        # router: give it timeout_s to come back
+        self.sim_lost = time.monotonic() if sample.kind == zenoh.SampleKind.DELETE else None
+
+    def _sim_gone(self):
+        t = self.sim_lost
+        return t is not None and time.monotonic() - t > self.timeout_s
 
     def _take_rx(self, rx_total):
         # wait until every frame the air sent before this tick is here
         with self.rx_cond:
-            if rx_total >= 0:
-                self.rx_cond.wait_for(lambda: self.rx_seen >= rx_total, self.rx_wait_s)
+            if rx_total >= 0 and not self.rx_cond.wait_for(lambda: self.rx_seen >= rx_total,
+                                                           self.rx_wait_s):
+                # frames lost on the way: say so, and count from here on
+                sys.stderr.write("ridgelink robot %d: %d of %d radio frames arrived\n"
+                                 % (self.id, self.rx_seen, rx_total))
+                self.rx_seen = rx_total
             frames, self.rx = self.rx, []
             stamps, self.rx_t = self.rx_t, []
         return frames, stamps
@@ -90,20 +111,26 @@ class RobotProcess:
             session.close()
 
     def _serve(self, session):
-        runner = RobotRunner(self._fetch_config(session))
+        cfg = self._fetch_config(session)
+        runner = RobotRunner(cfg, nvs_path=self.nvs_path)
+        self.sim_lost = time.monotonic()        # until its token shows (history)
         # keep every declaration referenced: dropping one undeclares it
         self.decl = [
             session.declare_subscriber(self.k("radio", "rx", self.id), self._on_rx),
             session.declare_subscriber(self.k("robot", self.id, "gnss"),
                                        lambda s: self.events.put(s.payload.to_bytes())),
             session.declare_subscriber(self.k("ctl"), lambda s: self.events.put(_END)),
-            session.liveliness().declare_subscriber(self.k("sim", "alive"), self._on_sim),
+            session.liveliness().declare_subscriber(self.k("sim", "alive"), self._on_sim,
+                                                    history=True),
         ]
         pub_tx = session.declare_publisher(self.k("radio", "tx", self.id))
         pub_cmd = session.declare_publisher(self.k("robot", self.id, "cmd"))
         self.decl.append(session.liveliness().declare_token(self.k("robot", self.id, "alive")))
         ticks = 0
         while True:
+            if self._sim_gone():
+                self.reason = "the sim went away"
+                return ticks
             try:
                 item = self.events.get(timeout=0.5)
             except queue.Empty:
@@ -133,8 +160,10 @@ def _ages_us(stamps):
     return [(now - t) // 1000 for t in stamps if t is not None]
 
 
-def main(robot, run, connect, timeout_s):
-    proc = RobotProcess(robot, run, connect, timeout_s)
+def main(robot, run, connect, timeout_s, nvs_path=None):
+    """`ridgelink robot`; nvs_path: the file behind the firmware's
+    non-volatile storage (survives a restart of the process)."""
+    proc = RobotProcess(robot, run, connect, timeout_s, nvs_path=nvs_path)
     signal.signal(signal.SIGINT, proc.stop)
     signal.signal(signal.SIGTERM, proc.stop)
     ticks = proc.serve()

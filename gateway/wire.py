@@ -6,7 +6,9 @@ Keys (DESIGN.md contract; <run> is the run id):
   ridgelink/<run>/radio/tx/<id>      robot -> air  one itinerary frame
   ridgelink/<run>/radio/rx/<id>      air -> robot  one itinerary frame
   ridgelink/<run>/robot/<id>/alive   liveliness token of a robot process
-  ridgelink/<run>/robot/<id>/config  queryable of the sim: the robot's configuration
+  ridgelink/<run>/robot/<id>/config  queryable of the sim: the robot's configuration;
+                                     the query's payload is the asking process's
+                                     nonce: one process per id, others get an error reply
   ridgelink/<run>/ctl                sim -> robots {"op": "end"} when the run is over
   ridgelink/<run>/sim/alive          liveliness token of the sim
 
@@ -15,6 +17,13 @@ robot. Two subscribers of one process are dispatched independently, so a
 robot waits until it holds rx_total frames before it ticks, and the sim waits
 for tx_total frames before it moves the air on: no tick sees a partial inbox.
 rx_total = -1 (realtime clock) means "do not wait".
+
+Both counts stay exact across process and transport faults because nothing
+is sent to a robot while it is offline (paused, cut off, reconnecting, the
+router down) and it sends nothing then (it ticks only on GNSS); a restarted
+robot process counts from 0 and the sim resets its books for it. Should
+frames still go missing, a robot that has waited rx_wait_s says so in its
+log and counts on from rx_total: one slow tick, never a stuck run.
 
 Timestamps ride in Zenoh *attachments*, never in the payloads, so the keys
 and payloads above stay as they are: a robot attaches `stamp()` (its

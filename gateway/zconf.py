@@ -5,6 +5,11 @@ import zenoh
 
 _LOG = []
 
+LEASE_MS = 1000           # a stopped or cut-off process is noticed within a second
+# how a client retries its router: at open, and after it lost an established
+# session (router restart, link down, lease expired); one object, see ZENOH.md
+RETRY = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}
+
 
 def init_log():
     if not _LOG:
@@ -27,14 +32,17 @@ def config(mode, listen=(), connect=(), **extra):
 
 
 def router(listen):
-    # a short lease: a stopped robot process is noticed within a second
-    return config("router", listen=listen, **{"transport/link/tx/lease": 1000})
+    return config("router", listen=listen, **{"transport/link/tx/lease": LEASE_MS})
 
 
 def client(connect, timeout_s):
+    """A client of the router at `connect`: open waits up to timeout_s for it;
+    a client that loses its router later reconnects by itself (RETRY) and
+    keeps its subscribers, publishers and liveliness tokens."""
     return config("client", connect=[connect], **{
         "connect/timeout_ms": int(timeout_s * 1000),
-        "transport/link/tx/lease": 1000,
+        "connect/retry": RETRY,
+        "transport/link/tx/lease": LEASE_MS,
     })
 
 

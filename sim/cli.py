@@ -93,7 +93,10 @@ def _parser():
     b.add_argument("--run", required=True, help="run id printed by the sim")
     b.add_argument("--connect", required=True, help="router endpoint, e.g. tcp/HOST:7447")
     b.add_argument("--timeout", type=float, default=10.0,
-                   help="seconds to reach the router and get the configuration")
+                   help="seconds to reach the router and get the configuration, and how "
+                        "long the sim may be gone before the robot gives up")
+    b.add_argument("--nvs", metavar="FILE",
+                   help="file behind the firmware's non-volatile store (kept across a restart)")
     return p
 
 
@@ -106,7 +109,7 @@ def _fail(msg):
 def _robot(a):
     from gateway.robot_process import RobotError, main
     try:
-        return main(a.id, a.run, a.connect, a.timeout)
+        return main(a.id, a.run, a.connect, a.timeout, nvs_path=a.nvs)
     except RobotError as e:
         return _fail(e)
 

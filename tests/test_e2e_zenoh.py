@@ -106,9 +106,12 @@ def _free_port():
 
 
 def test_external_robots_with_the_launch_script(tmp_path):
-    # what a multi-host user does: sim waits, robots join from "elsewhere"
+    # what a multi-host user does: sim waits, robots join from "elsewhere";
+    # the script finds the checkout's venv without it on PATH, the sim says
+    # who has joined each time that changes
     import subprocess
     import sys
+    import threading
     from mpy import ROOT
     port = _free_port()
     endpoint = "tcp/127.0.0.1:%d" % port
@@ -116,18 +119,29 @@ def test_external_robots_with_the_launch_script(tmp_path):
                             "--external", "--run-id", "ext1", "--listen", endpoint,
                             "--out", str(tmp_path), "--quiet"], cwd=ROOT,
                            stderr=subprocess.PIPE, text=True)
+    lines = []
     try:
         assert "--run ext1" in sim.stderr.readline()
-        env = dict(os.environ, RIDGELINK="%s -m sim.cli" % sys.executable)
+        reader = threading.Thread(target=lambda: lines.extend(sim.stderr), daemon=True)
+        reader.start()
+        venv = os.path.dirname(sys.executable)
+        env = {k: v for k, v in os.environ.items() if k not in ("RIDGELINK", "VIRTUAL_ENV")}
+        env["PATH"] = os.pathsep.join(p for p in os.environ.get("PATH", "").split(os.pathsep)
+                                      if p and os.path.abspath(p) != venv) or "/usr/bin:/bin"
         r = subprocess.run(["bash", str(ROOT / "deploy" / "launch_robots.sh"), "ext1", endpoint,
-                            "4"], cwd=ROOT, env=env, timeout=120)
+                            "4"], cwd=tmp_path, env=env, timeout=120)
         assert r.returncode == 0
         assert sim.wait(60) == 0
+        reader.join(10)
     finally:
         if sim.poll() is None:
             sim.kill()
             sim.wait()
     assert_clean(summary(tmp_path))
+    joined = [l.strip() for l in lines if l.startswith("robots joined: ")]
+    assert joined and joined[-1] == "robots joined: 0, 1, 2, 3 (4 of 4)", lines
+    counts = [int(l.split("(")[1].split()[0]) for l in joined]
+    assert counts == sorted(set(counts))             # one line per change
 
 
 def test_router_config_file(tmp_path):
@@ -186,7 +200,8 @@ def test_realtime_clock(tmp_path):
     sc = tmp_path / "short.toml"
     sc.write_text("[timing]\nmax_time = 4.0\n")
     r = ridgelink("run", sc, "--clock", "realtime", "--out", tmp_path / "o", "--quiet")
-    assert r.returncode == 0, r.stderr
+    # it ran, but 4 s leave the work undone: the verdict is not live (status 1)
+    assert r.returncode == 1 and r.stderr == "", r.stderr
     s = summary(tmp_path / "o")
     assert s["clock"] == "realtime" and s["timed_out"]
     assert abs(s["sim_time_s"] - 4.0) < 0.11

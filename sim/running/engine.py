@@ -145,6 +145,9 @@ class Run:
                   for j in live if self.ids[j] not in offline}
         answers = self.transport.exchange(k, t_ms, inputs, wait=self.clock == "lockstep")
         gone = self.transport.gone()
+        # a robot whose link a fault had cut may drop out again while it
+        # reconnects: not an unresponsive robot, the transport brings it back
+        offline = offline | self._offline()
         receivers = self._receivers(offline)
         with self.lock:
             for j in live:
@@ -155,7 +158,8 @@ class Run:
                     if a is None or a[0][0] < k - 1:
                         self.deadline_misses += 1
                 if a is None:
-                    if i in gone or (self.clock == "lockstep" and i in inputs):
+                    if i in gone or (self.clock == "lockstep" and i in inputs
+                                     and i not in offline):
                         self._give_up(j, t_ms, "left" if i in gone else "timeout")
                     continue
                 cmd, tx = a

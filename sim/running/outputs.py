@@ -7,7 +7,7 @@ import pathlib
 
 # what a run leaves in its folder: removed before a new run re-uses it
 RUN_FILES = ("summary.json", "trajectory.csv", "events.jsonl", "scenario.toml", "field.png",
-             "replay.html", "run.mcap", "timeline.png")
+             "replay.html", "run.mcap", "timeline.png", "router.log")
 RUN_GLOBS = ("robot-*.log", "robot-*.nvs")
 
 
