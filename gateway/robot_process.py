@@ -46,6 +46,7 @@ class RobotProcess:
         self.events = queue.Queue()
         self.rx = []
         self.rx_t = []               # sender's stamp (ns) per frame, or None
+        self.rx_arrival = []         # µs from a stamped frame's sending to its arrival here
         self.rx_cond = threading.Condition()
         self.rx_seen = 0
         self.reason = "the run ended"
@@ -74,6 +75,8 @@ class RobotProcess:
         with self.rx_cond:
             self.rx.append(sample.payload.to_bytes())
             self.rx_t.append(t)
+            if t is not None:           # the radio's own latency: sent -> here
+                self.rx_arrival.append((time.monotonic_ns() - t) // 1000)
             self.rx_seen += 1
             self.rx_cond.notify_all()
 
@@ -97,7 +100,8 @@ class RobotProcess:
                 self.rx_seen = rx_total
             frames, self.rx = self.rx, []
             stamps, self.rx_t = self.rx_t, []
-        return frames, stamps
+            arrival, self.rx_arrival = self.rx_arrival, []
+        return frames, stamps, arrival
 
     def serve(self):
         try:
@@ -141,12 +145,13 @@ class RobotProcess:
             if not (isinstance(msg, list) and len(msg) == 4):
                 continue
             tick, sim_ms, nmea, rx_total = msg
-            frames, stamps = self._take_rx(rx_total)
+            frames, stamps, arrival = self._take_rx(rx_total)
             ages = _ages_us(stamps)
             cmd, tx = runner.step(tick, sim_ms, nmea, frames)
             for f in tx:
                 pub_tx.put(f, attachment=wire.stamp())
-            pub_cmd.put(wire.cmd_msg(*cmd), attachment=msgpack.packb(ages) if ages else None)
+            pub_cmd.put(wire.cmd_msg(*cmd),
+                        attachment=msgpack.packb([ages, arrival]) if ages else None)
             ticks += 1
 
     def stop(self, *_):

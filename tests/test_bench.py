@@ -99,9 +99,13 @@ def test_realtime_section(quick):
         # and tick reaches each of the others
         lat = c["latency_ms"]
         assert 0 < lat["n"] <= c["robots"] * (c["robots"] - 1) * c["ticks"], lat
-        for d in (lat, c["uplink_ms"]):
+        for d in (lat, c["uplink_ms"], c["arrival_ms"]):
             _positive(d["p50"], d)
             assert d["p50"] <= d["p99"] <= d["max"]
+        # the latency floor: a frame sent during tick k reaches its receivers
+        # within milliseconds and their firmware at tick k+1 (not 2-3 ticks later)
+        assert c["arrival_ms"]["p50"] < 50.0, c["arrival_ms"]
+        assert lat["p50"] < 100.0, lat
     for key in ("latency_p50", "latency_p99", "uplink_p50", "uplink_p99"):
         _positive(rt["ratios"]["8_over_4_robots"][key], key)
     _ratio(rt["ratios"]["8_over_4_robots"]["miss_rate"], "miss_rate")

@@ -8,8 +8,10 @@ reply in time (lockstep) or has not replied yet (realtime).
 ZenohTransport(stamps=True) (the launcher sets it for realtime runs) also
 measures the radio's latency from the robots' timestamps (gateway/wire.py):
 `uplink_us`, robot publishing a frame -> the air receiving it, and
-`latency_us`, robot publishing a frame -> a receiving robot handing it to
-its firmware, one value per frame and receiver.
+`arrival_us`, robot publishing a frame -> the frame arriving in a receiving
+robot process (the radio's latency), and `latency_us`, robot publishing a
+frame -> a receiving robot handing it to its firmware at its next tick (the
+itinerary age), one value per frame and receiver.
 
 Realtime runs set `forward(robot_id, frame)`: each radio frame goes to it
 the moment it arrives (outside the transport's lock) instead of waiting for
@@ -128,6 +130,7 @@ class ZenohTransport:
         self.stamps_lock = threading.Lock()
         self.uplink_us = Samples()
         self.latency_us = Samples()
+        self.arrival_us = Samples()
         self.forward = None          # realtime: forward(robot_id, frame) for each frame
         # faults
         self.actions = None          # sim.faults.processes.FaultActions
@@ -194,11 +197,12 @@ class ZenohTransport:
         msg = wire.unpack(sample.payload.to_bytes())
         if i in self.configs and isinstance(msg, list) and len(msg) == 7:
             if self.stamps is not None and sample.attachment is not None:
-                ages = wire.unpack(sample.attachment.to_bytes())
-                if isinstance(ages, list):
-                    for a in ages:
-                        if isinstance(a, int):
-                            self.latency_us.add(a)
+                att = wire.unpack(sample.attachment.to_bytes())
+                if isinstance(att, list) and len(att) == 2 and all(isinstance(x, list) for x in att):
+                    for sink, values in ((self.latency_us, att[0]), (self.arrival_us, att[1])):
+                        for a in values:
+                            if isinstance(a, int):
+                                sink.add(a)
             with self.cond:
                 self.cmd[i] = msg
                 self.cond.notify_all()
@@ -448,8 +452,10 @@ class ZenohTransport:
             return set(self.dead)
 
     def radio_latency(self):
-        """{"uplink_us": [...], "latency_us": [...]} measured so far (stamps=True)."""
-        return {"uplink_us": list(self.uplink_us.values), "latency_us": list(self.latency_us.values)}
+        """{"uplink_us", "arrival_us", "latency_us": [...]} measured so far (stamps=True)."""
+        return {"uplink_us": list(self.uplink_us.values),
+                "arrival_us": list(self.arrival_us.values),
+                "latency_us": list(self.latency_us.values)}
 
     def end(self):
         if self.session is not None:

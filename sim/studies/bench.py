@@ -255,7 +255,7 @@ def realtime_section(cfg, out):
     ratios = {}
     for c in cases[1:]:
         r = {"miss_rate": _ratio(c["miss_rate"], base["miss_rate"])}
-        for name in ("latency_ms", "uplink_ms"):
+        for name in ("latency_ms", "uplink_ms", "arrival_ms"):
             for p in ("p50", "p99"):
                 r["%s_%s" % (name[:-3], p)] = _ratio(c[name][p], base[name][p])
         ratios["%d_over_%d_robots" % (c["robots"], base["robots"])] = r
@@ -393,19 +393,21 @@ def table(res):
     L.append("")
     L.append("realtime: robot processes at %d Hz over Zenoh, %g s per fleet; ms p50/p99"
              % (rt["hz"], rt["seconds"]))
-    head = "%6s %18s %10s %16s %14s %14s" % ("robots", "missed deadlines", "sim late",
-                                             "itinerary age", "uplink", "sim lateness")
+    head = "%6s %18s %10s %16s %14s %14s %14s" % ("robots", "missed deadlines", "sim late",
+                                                  "itinerary age", "radio", "uplink",
+                                                  "sim lateness")
     L += [head, "-" * len(head)]
     for c in rt["cases"]:
-        L.append("%6d %18s %10s %16s %14s %14s" % (
+        L.append("%6d %18s %10s %16s %14s %14s %14s" % (
             c["robots"], "%d/%d %.1f%%" % (c["deadline_misses"], c["deadline_checks"],
                                            100.0 * c["miss_rate"]),
             "%d/%d" % (c["late_ticks"], c["ticks"]), _pp(c["latency_ms"], "%.1f"),
-            _pp(c["uplink_ms"]), _pp(c["lateness_ms"])))
+            _pp(c["arrival_ms"]), _pp(c["uplink_ms"]), _pp(c["lateness_ms"])))
     for key, rr in rt["ratios"].items():
-        L.append("%6s %18s %10s %16s %14s" % (
+        L.append("%6s %18s %10s %16s %14s %14s" % (
             key.replace("_over_", "/").replace("_robots", ""), _x(rr["miss_rate"]), "",
             "%s/%s" % (_x(rr["latency_p50"]), _x(rr["latency_p99"])),
+            "%s/%s" % (_x(rr["arrival_p50"]), _x(rr["arrival_p99"])),
             "%s/%s" % (_x(rr["uplink_p50"]), _x(rr["uplink_p99"]))))
     for c in rt["cases"]:
         if c["unresponsive"]:
