@@ -2,35 +2,52 @@
 
 Every robot broadcasts its itinerary (the paper's Table 1) in one frame:
 
-    one msgpack fixarray of 13 ints (first byte 0x9d)
+    one msgpack fixarray of 14 ints (first byte 0x9e)
     [VERSION, robot, seq, priority, path_type, direction,
-     x, y, tx, ty, jc, jl, state]
+     x, y, tx, ty, jc, jl, state, crc]
 
-Each int uses the smallest msgpack encoding, chosen exactly as msgpack-python's
-packer does (positive fixint, negative fixint, uint8/16/32 for values > 127,
-int8/16/32 for values < -32), so ``msgpack.packb(values)`` gives the same bytes
-and any standard msgpack decoder reads a frame.
+Each of the first 13 ints uses the smallest msgpack encoding, chosen exactly
+as msgpack-python's packer does (positive fixint, negative fixint, uint8/16/32
+for values > 127, int8/16/32 for values < -32), so the frame up to the CRC is
+``msgpack.packb(values)`` with the array header of 14, and any standard
+msgpack decoder reads a frame.
+
+The last element, crc, is always a uint16 (0xcd, high byte, low byte): the
+CRC-16/CCITT-FALSE (firmware/crc.py: poly 0x1021, init 0xFFFF) of every byte
+of the frame before its two CRC bytes, the 0xcd tag included. So the CRC of
+a whole frame is 0, and the frame is one CRC codeword of at most 42 bytes
+(336 bits): every error of 1, 2 or 3 bits anywhere in it, and every burst of
+up to 16 bits, is detected. The fixed width is deliberate (the one exception
+to smallest encodings): with a value-dependent width the check bits would
+not sit at a fixed place and a flip in the tag could shift them, so that
+guarantee would not hold. A truncated frame fails without the CRC: its 13
+values end where they did in the whole frame, not 3 bytes before its end.
 
 Valid ranges (anything else is never sent and never accepted):
 
-    VERSION 1 | robot, priority, state 0..255 | seq, jc, jl 0..65535
+    VERSION 2 | robot, priority, state 0..255 | seq, jc, jl 0..65535
     path_type, direction 0..1 | x, y, tx, ty -(2**30 - 1) .. 2**30 - 1 (mm)
 
-The largest frame is 39 bytes (MAX_FRAME = 48 leaves headroom). The
-coordinate bound keeps every value a small int on 32-bit boards.
+The largest frame is 42 bytes (MAX_FRAME = 48 leaves headroom); on the
+paper field 19..27 (most are 27: coordinates beyond 255 mm take 3 bytes).
+The coordinate bound keeps every value a small int on 32-bit boards.
 
 The decoder is tolerant in one way only: it accepts any msgpack int encoding
-of an in-range value (other encoders may not minimise). It rejects: a header
-other than fixarray-13 (array16/array32 included), a version other than
-VERSION, non-int elements, 64-bit ints (0xcf/0xd3: never needed, and a 32-bit
-board could not read them without bigints), out-of-range values, truncation
-and trailing bytes.
+of an in-range value among the 13 (other encoders may not minimise). It
+rejects: a header other than fixarray-14 (array16/array32 included), a
+version other than VERSION, non-int elements, 64-bit ints (0xcf/0xd3: never
+needed, and a 32-bit board could not read them without bigints),
+out-of-range values, a CRC not encoded as uint16 or not matching, truncation
+and trailing bytes. Version 1 (13 elements, no CRC) is not accepted: a
+fleet runs one firmware version.
 
 Both encode_into and decode_into are allocation-free on MicroPython and never
 raise on bad input. They share a module-level scratch list, so they are not
 reentrant: do not call them from an interrupt handler.
 """
 import sys
+
+from firmware.crc import crc16
 
 try:
     from micropython import const
@@ -40,7 +57,7 @@ except ImportError:
 
 _IS_MP = sys.implementation.name == "micropython"
 
-VERSION = const(1)
+VERSION = const(2)
 MAX_FRAME = const(48)
 
 # path_type
@@ -65,8 +82,9 @@ HOMING = const(6)      # returning to the garage
 DONE = const(7)
 NO_FIX = const(8)
 
-_N = const(13)         # elements per frame
-_HEADER = const(0x9d)  # fixarray of 13
+_N = const(13)         # values per frame (the CRC follows them)
+_HEADER = const(0x9e)  # fixarray of 14: the values and the CRC
+_U16 = const(0xcd)     # the CRC's tag: always uint16, so its bytes are the last two
 _XY = const(0x3fffffff)
 
 # Per-element bounds, in frame order (element 0 is the version).
@@ -190,7 +208,11 @@ def encode_into(it, buf):
     i = 1
     for k in range(_N):
         i = _put(buf, i, _vals[k])
-    return i
+    buf[i] = _U16
+    c = crc16(buf, 0, i + 1)
+    buf[i + 1] = c >> 8
+    buf[i + 2] = c & 0xff
+    return i + 3
 
 
 # MicroPython allocates the frame of a call on the heap once its args + locals
@@ -272,14 +294,28 @@ def decode_into(buf, n, it):
     """
     if not _buf_ok(buf, n):
         return False
-    i = 1
-    for k in range(_N):
-        if i >= n:
-            return False
-        i = _read(buf, n, i, k)
-        if i == 0:
-            return False
-    if i != n:
+    if not _parse(buf, n - 3) or not _crc_ok(buf, n):
         return False
     _store(it)
     return True
+
+
+def _parse(buf, end):
+    # The 13 values into _vals; they must end exactly at `end`, where the
+    # CRC's tag is. (A separate function: one more local in decode_into
+    # would make MicroPython heap-allocate its call frame.)
+    i = 1
+    for k in range(_N):
+        if i >= end:
+            return False
+        i = _read(buf, end, i, k)
+        if i == 0:
+            return False
+    return i == end
+
+
+def _crc_ok(buf, n):
+    # the uint16 tag, then the CRC of everything before its two bytes
+    if buf[n - 3] != _U16:
+        return False
+    return crc16(buf, 0, n - 2) == ((buf[n - 2] & 0xff) << 8) | (buf[n - 1] & 0xff)

@@ -4,6 +4,12 @@ Each slot keeps the last itinerary of one robot, when it was heard and its
 position in field coordinates. Nothing is ever removed: a peer that falls
 silent keeps its last claimed row and position (the firmware never assumes a
 silent robot has left). Updating is allocation-free.
+
+Frames of a peer that are not newer than its last one (duplicates, reordered
+frames) are dropped, unless the peer has been silent for longer than
+`timeout`: a robot that reboots counts its seq from 1 again, and without this
+its new frames would look old for up to 32768 frames (an hour at 10 Hz)
+while its stale claim stood.
 """
 from firmware.itinerary import Itinerary
 
@@ -18,8 +24,9 @@ def age(now, then):
 
 
 class PeerTable:
-    def __init__(self, size):
+    def __init__(self, size, timeout=None):
         self.size = size
+        self.timeout = timeout                       # ms; None: seq order only
         self.n = 0                                   # slots in use (0..n-1)
         self.its = [Itinerary() for _ in range(size)]
         self.heard = [0] * size                      # ms of the last frame
@@ -45,7 +52,7 @@ class PeerTable:
                 return False
             i = self.n
             self.n += 1
-        elif not _newer(it.seq, self.its[i].seq):
+        elif not _newer(it.seq, self.its[i].seq) and not self._restarted(i, now):
             self.old += 1
             return False
         self.its[i].copy_from(it)
@@ -55,6 +62,10 @@ class PeerTable:
         self.ts[i] = plm.s_of(it.tx, it.ty)
         self.tt[i] = plm.t_of(it.tx, it.ty)
         return True
+
+    def _restarted(self, i, now):
+        # silent for longer than the timeout: a new stream (a reboot) may begin
+        return self.timeout is not None and age(now, self.heard[i]) > self.timeout
 
     def silent(self, i, now, timeout):
         return age(now, self.heard[i]) > timeout

@@ -9,6 +9,8 @@ the paths after it so the robot still leaves each row on the side where the
 next one starts.
 
 Planning runs at start-up and on re-plans (rare events), so it may allocate.
+A robot that (re)boots away from its garage plans from where it is:
+resume_path orders the rows left, row_exit finishes the row it stands in.
 """
 A_TO_B = 0
 B_TO_A = 1
@@ -157,3 +159,68 @@ def route(plm, paths, start, garage, lane, first_row=0):
         out.append((p[0], p[1], WP_LANE, 0))
     out.append((gs, gt, WP_GARAGE, 0))
     return out
+
+
+# -- planning from where a rebooted robot stands --------------------------------
+def resume_path(plm, targets, row, first_direction):
+    """Algorithm 2 for a robot that starts next to `row` instead of at its
+    garage: as global_path, but the rows are worked from the end of their
+    range nearer to `row` (descending if the highest row left is nearer), so
+    it does not first cross the field to the lowest row."""
+    paths = global_path(plm, targets, first_direction)
+    if paths and row - paths[0].row > paths[-1].row - row:
+        paths.reverse()
+        d = first_direction
+        for lp in paths:
+            if lp.direction != d:
+                lp.direction = d
+                lp.targets.reverse()    # ordered along the old direction
+            d = 1 - d
+    return paths
+
+
+def row_exit(plm, targets, row, s, t, direction, lane, back):
+    """A robot inside `row` (between or just beyond the row ends) leaves it
+    along its line, in `direction`, spraying on the way the targets of the
+    row that lie ahead of it (or at most `back` mm behind: the one it was
+    spraying when it stopped). -> (waypoints, sprayed on the way, the other
+    targets). Every waypoint has the offset t: the robot never moves across
+    the row line, only along it."""
+    ahead = []
+    rest = []
+    for p in targets:
+        if plm.nearest_row(p[0], p[1]) == row and _ahead(plm.s_of(p[0], p[1]), s,
+                                                        direction, back):
+            ahead.append(p)
+        else:
+            rest.append(p)
+    lp = LocalPath(row, direction, ahead)
+    _order(plm, lp)
+    out = []
+    for p in lp.targets:
+        out.append((plm.s_of(p[0], p[1]), t, WP_SPRAY, row))
+    s_out = plm.length if direction == A_TO_B else 0
+    if _ahead(s_out, s, direction, 0):
+        out.append((s_out, t, WP_EXIT, row))
+    out.append((lane_s(plm, SIDE_B if direction == A_TO_B else SIDE_A, lane), t, WP_OUT, row))
+    return out, lp.targets, rest
+
+
+def row_work(plm, targets, row, s, back):
+    """How many of `targets` in `row` lie ahead of s towards B and towards A
+    (within `back` behind counts for both): -> (towards_b, towards_a)."""
+    nb = na = 0
+    for p in targets:
+        if plm.nearest_row(p[0], p[1]) == row:
+            sp = plm.s_of(p[0], p[1])
+            if _ahead(sp, s, A_TO_B, back):
+                nb += 1
+            if _ahead(sp, s, B_TO_A, back):
+                na += 1
+    return nb, na
+
+
+def _ahead(sp, s, direction, back):
+    if direction == A_TO_B:
+        return sp >= s - back
+    return sp <= s + back

@@ -9,8 +9,57 @@ allocates nothing in steady state; re-planning (deferring a row) allocates.
 HAL (duck-typed): hal.gnss.read_into(buf) -> n, hal.radio.send(buf, n),
 hal.radio.recv_into(buf) -> n (0 = nothing pending),
 hal.motors.command(vx_mm_s, vy_mm_s, spray). Units: mm, ms, mm/s.
+Optional: hal.nvs, a small non-volatile store (a flash page on a board):
+hal.nvs.read_into(buf) -> n (0 = never written), hal.nvs.write(buf, n)
+(the whole record, replacing the last). A HAL without nvs works as before,
+but a reboot then forgets what was sprayed.
+
+Booting (a cold start, or a restart mid-field after a crash or power loss)
+-------------------------------------------------------------------------
+What survives a reboot: only the NVS record, and it holds only which of
+this robot's targets are sprayed. The firmware does not trust anything else
+it might have stored (row, direction, deferrals, peers): the world moved on
+while it was down, and GNSS and the radio say where it and its peers are now.
+
+    NVS record (7 + ceil(targets / 8) bytes, all big-endian):
+    [0]      record version (1)
+    [1:3]    mission id: CRC-16 of robot id, target count and every target's
+             x, y (int32 each): a record of another mission is not ours
+    [3:5]    target count
+    [5:-2]   bitmask: bit (i & 7) of byte 5 + i // 8 = target i (config
+             order) sprayed
+    [-2:]    CRC-16/CCITT of every byte before (a torn or worn write fails)
+
+The record is written (whole, allocation-free) only when a spray completes,
+a few times a minute at most: at the tick that sends the spray command that
+completes the spray time, so that a reboot can neither skip a target nor
+spray it twice (the spray is counted done with the command that finishes
+it). A record that is unreadable, torn or of another mission is ignored
+(`nvs_rejected`) and the robot starts afresh, spraying everything again:
+spraying twice is the safe failure, skipping a plant is not. The record is
+kept after DONE: a finished robot that reboots stays done (a new mission
+with the same targets must start with an erased store).
+
+On the first good fix the firmware checks where it is. At its garage
+(within a radius) it runs the plan made at boot: the targets not yet
+sprayed, from the garage. Anywhere else it is a restart mid-field
+(`resumed`): it stands still for peer_timeout_ms, listening to the radio
+and announcing where it is, so that its peer table holds every robot in
+range before it moves (peers accept its frames again although its seq
+restarted: see firmware/peers.py). Then it plans from where it stands:
+- In or beside the crop, between the row ends (the zone where _may_move
+  allows motion only along the rows) it leaves the row it is in along the
+  row line only, never across the crop. Direction: that of any peer
+  claiming the row (two robots in a row always go the same way, rule 1),
+  else the way with more of the row's remaining targets ahead, else
+  towards the nearer end. It sprays the targets ahead on the way; the
+  rest of the plan starts from the lane at that end.
+- In the headland it plans the transition as usual, from where it is.
+The remaining rows are worked from the end of their range nearer to the
+robot (plan.resume_path), and the route ends at the garage, as always.
 """
 from firmware import avoid
+from firmware.crc import crc16, crc16_byte, INIT as CRC_INIT
 from firmware.fixed import mulq, hypot, scale
 from firmware.gnss import NmeaReader
 from firmware.itinerary import (Itinerary, encode_into, decode_into, MAX_FRAME,
@@ -19,10 +68,33 @@ from firmware.itinerary import (Itinerary, encode_into, decode_into, MAX_FRAME,
                                 NO_FIX)
 from firmware.peers import PeerTable, age
 from firmware.plan import (A_TO_B, B_TO_A, global_path, defer_row, route, side_of, lane_s,
+                           resume_path, row_exit, row_work,
                            WP_LANE, WP_ENTRY, WP_SPRAY, WP_EXIT, WP_OUT,
-                           WP_GARAGE, SIDE_A)
+                           WP_GARAGE, SIDE_A, SIDE_B)
 
 _RX_PER_TICK = 32       # frames drained per tick at most (bounded work)
+_NVS_VERSION = 1
+_NVS_HEAD = 5           # version, mission id (2), target count (2); the bitmask follows
+# A target this little behind a rebooted robot in its row is the one it was
+# spraying when it went down (its stop is within arrive_mm; GNSS noise adds
+# a few cm): it is sprayed again from there, driving back along the row line.
+_BACK_MM = 100
+
+
+def mission_id(robot, targets):
+    """CRC-16 of the robot id, the number of targets and each target's x, y
+    (int32, big-endian): which mission an NVS record belongs to."""
+    n = len(targets)
+    c = crc16_byte(CRC_INIT, robot & 0xff)
+    c = crc16_byte(c, (n >> 8) & 0xff)
+    c = crc16_byte(c, n & 0xff)
+    for p in targets:
+        for v in (int(p[0]), int(p[1])):
+            c = crc16_byte(c, (v >> 24) & 0xff)
+            c = crc16_byte(c, (v >> 16) & 0xff)
+            c = crc16_byte(c, (v >> 8) & 0xff)
+            c = crc16_byte(c, v & 0xff)
+    return c
 
 
 class Config:
@@ -68,7 +140,10 @@ class Counters:
              "detour_4", "stop_other", "head_on", "back_off", "vo_adjust", "no_fix",
              "replans",
              "sprayed", "frames_tx", "frames_rx", "frames_rejected",
-             "frames_old", "peers_dropped", "nmea_rejected")
+             "frames_old", "peers_dropped", "nmea_rejected",
+             # booting: restarts away from the garage; targets the NVS record
+             # said were sprayed; records refused; records written
+             "resumed", "nvs_restored", "nvs_rejected", "nvs_writes")
 
     def __init__(self):
         for name in self.NAMES:
@@ -102,7 +177,7 @@ class Firmware:
         self.frame = c.frame
         self.counters = Counters()
         self.reader = NmeaReader()
-        self.peers = PeerTable(c.max_peers)
+        self.peers = PeerTable(c.max_peers, c.peer_timeout_ms)
         self.me = Itinerary()
         self.me.robot = c.robot
         self.me.priority = c.priority
@@ -165,27 +240,222 @@ class Firmware:
         self.spray_start = 0
         self.vx = self.vy = 0
         self.spray = 0
-        self.paths = global_path(self.plm, c.targets, c.first_direction)
+        # booting: where am I (first good fix), listening before moving
+        self.located = False
+        self.listening = False
+        self.listen_start = 0
+        # the sprayed bitmask lives in the NVS record's image
+        self.nvs = getattr(hal, "nvs", None)
+        n = len(c.targets)
+        rec = bytearray(_NVS_HEAD + (n + 7) // 8 + 2)
+        m = mission_id(c.robot, c.targets)
+        rec[0] = _NVS_VERSION
+        rec[1] = m >> 8
+        rec[2] = m & 0xff
+        rec[3] = (n >> 8) & 0xff
+        rec[4] = n & 0xff
+        self.rec = rec
+        if self.nvs is not None:
+            self._restore()
+        self.paths = global_path(self.plm, self._unsprayed(), c.first_direction)
         self.k = 0
         self._build_route(self.gs, self.gt)
 
+    # -- non-volatile record -------------------------------------------------
+    def _restore(self):
+        # Boot: take the stored record if it is whole and of this mission.
+        rec = self.rec
+        size = len(rec)
+        buf = bytearray(size + 1)       # one more: a longer record is not ours
+        n = self.nvs.read_into(buf)
+        if not n:
+            return                      # never written: nothing sprayed yet
+        if (type(n) is not int or n != size or buf[0:_NVS_HEAD] != rec[0:_NVS_HEAD]
+                or crc16(buf, 0, size - 2) != (buf[size - 2] << 8) | buf[size - 1]):
+            self.counters.nvs_rejected += 1
+            return
+        count = (rec[3] << 8) | rec[4]
+        for i in range(count, 8 * (size - _NVS_HEAD - 2)):
+            if buf[_NVS_HEAD + (i >> 3)] & (1 << (i & 7)):
+                self.counters.nvs_rejected += 1     # bits beyond the targets
+                return
+        rec[0:size] = buf[0:size]
+        for i in range(count):
+            if self._sprayed(i):
+                self.counters.nvs_restored += 1
+
+    def _sprayed(self, i):
+        return self.rec[_NVS_HEAD + (i >> 3)] & (1 << (i & 7))
+
+    def _unsprayed(self):
+        out = []
+        tg = self.cfg.targets
+        for i in range(len(tg)):
+            if not self._sprayed(i):
+                out.append((int(tg[i][0]), int(tg[i][1])))
+        return out
+
+    def _mark(self, i):
+        # Target i is sprayed: set its bit and write the record. Once per
+        # target; allocation-free (the HAL's write is the board's affair).
+        if i < 0 or self._sprayed(i):
+            return
+        rec = self.rec
+        rec[_NVS_HEAD + (i >> 3)] |= 1 << (i & 7)
+        if self.nvs is None:
+            return
+        n = len(rec)
+        c = crc16(rec, 0, n - 2)
+        rec[n - 2] = c >> 8
+        rec[n - 1] = c & 0xff
+        self.nvs.write(rec, n)
+        self.counters.nvs_writes += 1
+
     # -- planning (may allocate) ----------------------------------------------
-    def _build_route(self, s0, t0):
+    def _build_route(self, s0, t0, lead=None, lead_dir=0, lead_pts=None):
+        # The route of paths[k:] from (s0, t0). `lead`: waypoints to drive
+        # first (a rebooted robot leaving its row, direction lead_dir,
+        # spraying lead_pts); with a lead, even an empty plan goes home by
+        # the lanes, never straight.
         todo = self.paths[self.k:]
-        if todo:
+        if todo or lead is not None:
             wps = route(self.plm, todo, (s0, t0), (self.gs, self.gt),
                         self.cfg.lane_offset)
         else:
             wps = [(self.gs, self.gt, WP_GARAGE, 0)]
         dirs = {}
+        pts = []
         for lp in todo:
             dirs[lp.row] = lp.direction
+            pts.extend(lp.targets)
+        wd = [dirs.get(w[3], 0) for w in wps]
+        if lead:
+            wps = lead + wps
+            wd = [lead_dir] * len(lead) + wd
+            pts = list(lead_pts) + pts
         self.ws = [w[0] for w in wps]
         self.wt = [w[1] for w in wps]
         self.wk = [w[2] for w in wps]
         self.wr = [w[3] for w in wps]
-        self.wd = [dirs.get(w[3], 0) for w in wps]
+        self.wd = wd
+        self.wx = self._spray_index(wps, pts)
         self.wi = 0
+
+    def _spray_index(self, wps, pts):
+        # The config index of the target of each spray stop (-1 elsewhere),
+        # so that a finished spray marks the right bit. pts: the targets of
+        # the spray stops in route order; equal points take their unsprayed
+        # indices in ascending order.
+        avail = {}
+        tg = self.cfg.targets
+        for i in range(len(tg)):
+            if not self._sprayed(i):
+                key = (int(tg[i][0]), int(tg[i][1]))
+                if key in avail:
+                    avail[key].append(i)
+                else:
+                    avail[key] = [i]
+        out = []
+        k = 0
+        for w in wps:
+            x = -1
+            if w[2] == WP_SPRAY and k < len(pts):
+                free = avail.get(pts[k])
+                k += 1
+                if free:
+                    x = free.pop(0)
+            out.append(x)
+        return out
+
+    # -- booting mid-field (may allocate: once per boot) ------------------------
+    def _locate(self):
+        # The first good fix: at home, the plan made at boot stands; anywhere
+        # else this is a restart mid-field.
+        self.located = True
+        if hypot(self.s - self.gs, self.t - self.gt) <= self.cfg.radius:
+            return
+        self.counters.resumed += 1
+        self.listening = True
+        self.listen_start = self.now
+        self._resume()                  # provisional: what to announce meanwhile
+
+    def _listened(self):
+        # Stand still and announce where I am until every peer in range has
+        # been heard (a peer timeout), then plan with them: True when done.
+        if age(self.now, self.listen_start) < self.cfg.peer_timeout_ms:
+            self._goal()
+            self._claim()
+            self.state = WAITING
+            self.path_s = self.s        # not moving: announce my own position
+            self.path_t = self.t
+            return False
+        self.listening = False
+        self._resume()
+        return True
+
+    def _in_crop(self):
+        # Between the row ends or within a disc and a half of them, and not
+        # clear of the outer crop rows: the zone where I may move only along
+        # the rows (as _may_move).
+        r = self.cfg.radius + (self.cfg.radius >> 1)
+        ds = -self.s if self.s < 0 else self.s - self.plm.length
+        return ds < r and self._beside_crop() < r
+
+    def _beside_crop(self):
+        # mm beyond the outer crop rows across the field (< 0: among them)
+        half = self.plm.spacing >> 1
+        if self.t < 0:
+            return -half - self.t
+        return self.t - self.plm.row_t(self.plm.rows) - half
+
+    def _resume(self):
+        # Plan from where I stand: the targets not sprayed yet, home after.
+        plm = self.plm
+        todo = self._unsprayed()
+        j = plm.row_of_t(self.t)
+        self.tmp_on = self.hold = self.backing = False
+        self.level = 0
+        self.k = 0
+        self.last_row = 0
+        if not self._in_crop():
+            side = side_of(plm, self.s)
+            self.paths = resume_path(plm, todo, j, A_TO_B if side == SIDE_A else B_TO_A)
+            self._build_route(self.s, self.t, [])
+            return
+        # In row j: out along its line, spraying its targets ahead on the way.
+        # Just beside the outer crop row (never on a route): out along my own
+        # offset, spraying nothing from there.
+        d = self._resume_direction(j, todo)
+        if self._beside_crop() < 0:
+            tl = plm.row_t(j)
+            lead, pts, todo = row_exit(plm, todo, j, self.s, tl, d, self.cfg.lane_offset,
+                                       _BACK_MM)
+        else:
+            tl = self.t
+            lead, pts, _ = row_exit(plm, [], j, self.s, tl, d, self.cfg.lane_offset, _BACK_MM)
+        self.last_row = j               # already beyond the end I leave by ...
+        for w in lead:
+            if w[2] == WP_EXIT:
+                self.last_row = 0       # ... unless its exit lies ahead
+        side = SIDE_B if d == A_TO_B else SIDE_A
+        self.paths = resume_path(plm, todo, j, A_TO_B if side == SIDE_A else B_TO_A)
+        self._build_route(lead[-1][0], tl, lead, d, pts)
+
+    def _resume_direction(self, j, todo):
+        # Which way to leave row j: as a peer that claims it (rule 1: never
+        # two robots in a row in opposite directions), else where more of the
+        # row's work lies, else out by the nearer end.
+        p = self.peers
+        for i in range(p.n):
+            it = p.its[i]
+            if it.jc == j and it.state != DONE:
+                if it.path_type == WORKING:
+                    return it.direction
+                return A_TO_B if 2 * p.s[i] < self.plm.length else B_TO_A
+        nb, na = row_work(self.plm, todo, j, self.s, _BACK_MM)
+        if nb != na:
+            return A_TO_B if nb > na else B_TO_A
+        return B_TO_A if 2 * self.s < self.plm.length else A_TO_B
 
     def _defer(self):
         row = self.wr[self.wi]
@@ -213,6 +483,8 @@ class Firmware:
                 self.state = self.state_before
                 if self.state == SPRAYING:      # the spray must be continuous
                     self.spray_start = now_ms
+            if not self.located:
+                self._locate()
             self._control()
         self.hal.motors.command(self.vx, self.vy, self.spray)
         if self.have_pos:
@@ -253,10 +525,12 @@ class Firmware:
         self.vx = self.vy = self.spray = 0
         if self.state == DONE:
             return
+        if self.listening and not self._listened():
+            return
         if self.state == SPRAYING:
-            if age(self.now, self.spray_start) < self.cfg.spray_ms:
-                self.spray = 1
+            if self._spraying(age(self.now, self.spray_start)):
                 return
+            self._mark(self.wx[self.wi])    # (done already, unless ticks came late)
             self.counters.sprayed += 1
             self.wi += 1
         for _ in range(4):          # consecutive waypoints may coincide
@@ -272,6 +546,17 @@ class Firmware:
         self.stop_code = 0
         self.stuck_ms = 0
         self._drive()
+
+    def _spraying(self, a):
+        # Spray on, `a` ms into the spray; False once the spray time is over.
+        # The command that completes the spray time marks the target done
+        # (before it goes out: a reboot after it must not spray again).
+        if a >= self.cfg.spray_ms:
+            return False
+        self.spray = 1
+        if a + self.cfg.tick_ms >= self.cfg.spray_ms:
+            self._mark(self.wx[self.wi])
+        return True
 
     def _reached(self):
         d = hypot(self.goal_s - self.s, self.goal_t - self.t)
@@ -312,7 +597,7 @@ class Firmware:
         if k == WP_SPRAY:
             self.state = SPRAYING
             self.spray_start = self.now
-            self.spray = 1
+            self._spraying(0)
             return False
         if k == WP_GARAGE:
             self.state = DONE

@@ -3,7 +3,16 @@
 
 The configuration arrives as a plain dict (msgpack-able; built by the sim
 from the scenario) in firmware units: mm, ms, mm/s.
+
+The HAL's non-volatile store (hal.nvs, what a board keeps in flash: the
+firmware records there which targets are sprayed, see firmware/robot.py)
+is in memory by default, so it lasts as long as the RobotRunner; given a
+file path it is that file, so a robot process that is killed and started
+again with the same path finds it.
 """
+import os
+import sys
+
 from firmware.field import PointLineMap
 from firmware.gnss import LocalFrame
 from firmware.robot import Config, Counters, Firmware
@@ -52,11 +61,63 @@ class _Motors:
         self.vx, self.vy, self.spray = int(vx), int(vy), int(spray)
 
 
-class Hal:
+class _Nvs:
+    """In memory: the last record written."""
+
     def __init__(self):
+        self.data = b""
+        self.writes = 0
+
+    def read_into(self, buf):
+        n = min(len(self.data), len(buf))
+        buf[0:n] = self.data[0:n]
+        return n
+
+    def write(self, buf, n):
+        self.data = bytes(buf[0:n])
+        self.writes += 1
+
+
+class _FileNvs(_Nvs):
+    """Backed by a file. A write replaces the file atomically (a new file,
+    flushed to disk, renamed over the old one), so a process killed in the
+    middle leaves the previous record or the new one, never half of one.
+    A write that fails (disk full, folder gone) is counted in `errors` and
+    reported once on stderr; the firmware goes on with its copy in memory,
+    as it would on a board whose flash write failed."""
+
+    def __init__(self, path):
+        _Nvs.__init__(self)
+        self.path = str(path)
+        self.errors = 0
+        try:
+            with open(self.path, "rb") as f:
+                self.data = f.read()
+        except FileNotFoundError:
+            self.data = b""         # a new board: nothing stored yet
+
+    def write(self, buf, n):
+        _Nvs.write(self, buf, n)
+        tmp = self.path + ".tmp"
+        try:
+            with open(tmp, "wb") as f:
+                f.write(self.data)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.path)
+        except OSError as e:
+            self.errors += 1
+            if self.errors == 1:
+                sys.stderr.write("ridgelink robot: cannot write the NVS file %s: %s\n"
+                                 % (self.path, e))
+
+
+class Hal:
+    def __init__(self, nvs_path=None):
         self.gnss = _Gnss()
         self.radio = _Radio()
         self.motors = _Motors()
+        self.nvs = _FileNvs(nvs_path) if nvs_path else _Nvs()
 
 
 def make_config(d):
@@ -82,9 +143,11 @@ def firmware_class(method):
 
 
 class RobotRunner:
-    def __init__(self, config_dict):
+    def __init__(self, config_dict, nvs_path=None):
+        """nvs_path: the file that holds the robot's non-volatile store
+        (created at the first write); None: in memory."""
         self.config = config_dict
-        self.hal = Hal()
+        self.hal = Hal(nvs_path)
         self.fw = firmware_class(config_dict["method"])(make_config(config_dict), self.hal)
         self.tx_total = 0
 

@@ -1,4 +1,5 @@
 # CPython-only checks of the itinerary wire format against msgpack-python.
+import binascii
 import os
 import random
 import sys
@@ -31,6 +32,25 @@ def encode(values):
     return bytes(buf[:n])
 
 
+def crc(data):
+    # CRC-16/CCITT-FALSE as CPython's standard library computes it
+    return binascii.crc_hqx(bytes(data), 0xFFFF)
+
+
+def seal(body):
+    """header + 13 elements -> a frame: the uint16 CRC of every byte before it."""
+    body = bytes(body) + b"\xcd"
+    return body + crc(body).to_bytes(2, "big")
+
+
+def msgpack_frame(values):
+    """A frame as an implementation on msgpack-python would build it: the 13
+    values packed, the header made 14 long, the CRC appended as a uint16."""
+    packed = msgpack.packb([iti.VERSION] + list(values))
+    assert packed[0] == 0x9d
+    return seal(b"\x9e" + packed[1:])
+
+
 def in_range(values):
     return len(values) == 12 and all(
         type(v) is int and lo <= v <= hi for v, (lo, hi) in zip(values, RANGES))
@@ -51,7 +71,9 @@ def check_decode(data):
     if ok:
         got = values_of(it)
         assert in_range(got)
-        assert unpack(bytes(data)) == [iti.VERSION] + got
+        data = bytes(data)
+        assert unpack(data) == [iti.VERSION] + got + [crc(data[:-2])]
+        assert data[-3] == 0xcd and crc(data) == 0
     else:
         assert values_of(it) == [0] * 12
     return ok
@@ -75,8 +97,10 @@ def minimal_variants(v):
 def test_round_trip_matches_msgpack(values):
     frame = encode(values)
     assert len(frame) <= iti.MAX_FRAME
-    assert frame == msgpack.packb([iti.VERSION] + values)
-    assert msgpack.unpackb(frame) == [iti.VERSION] + values
+    assert frame == msgpack_frame(values)
+    # up to the CRC, the bytes msgpack-python packs (header 14 instead of 13)
+    assert frame[1:-3] == msgpack.packb([iti.VERSION] + values)[1:]
+    assert msgpack.unpackb(frame) == [iti.VERSION] + values + [crc(frame[:-2])]
     it = iti.Itinerary()
     assert iti.decode_into(frame, len(frame), it)
     assert values_of(it) == values
@@ -91,18 +115,20 @@ def test_any_int_encoding_decodes(values, data):
     # other encoders may not minimise: every 8/16/32-bit encoding is accepted
     body = b"".join(data.draw(st.sampled_from(minimal_variants(v)))
                     for v in [iti.VERSION] + values)
-    frame = b"\x9d" + body
-    if len(frame) > iti.MAX_FRAME:
-        return  # beyond the frame limit by construction; must be refused
+    frame = seal(b"\x9e" + body)
     it = iti.Itinerary()
+    if len(frame) > iti.MAX_FRAME:
+        # beyond the frame limit by construction; must be refused
+        assert not iti.decode_into(frame, len(frame), it)
+        return
     assert iti.decode_into(frame, len(frame), it)
-    assert values_of(it) == values == msgpack.unpackb(frame)[1:]
+    assert values_of(it) == values == msgpack.unpackb(frame)[1:-1]
 
 
 def test_max_and_field_sizes():
     extreme = [255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 65535, 65535, 255]
-    assert len(encode(extreme)) == 39 <= iti.MAX_FRAME
-    assert len(encode([0] * 12)) == 14
+    assert len(encode(extreme)) == 42 <= iti.MAX_FRAME
+    assert len(encode([0] * 12)) == 17
     # paper field: x 0..16000 mm, y -9000..9000 mm
     rng = random.Random(7)
     sizes = set()
@@ -113,7 +139,7 @@ def test_max_and_field_sizes():
              rng.randint(0, 1), xs[0], ys[0], xs[1], ys[1], rng.randint(0, 40),
              rng.randint(0, 40), rng.randint(0, 8)]
         sizes.add(len(encode(v)))
-    assert max(sizes) <= 27
+    assert max(sizes) <= 30
 
 
 def test_encode_out_of_range_returns_zero():
@@ -162,7 +188,11 @@ def odd_lists(rng):
                        2 ** 32, -2 ** 31 - 1, 2 ** 63, 65536, 256, 2])
     if rng.random() < 0.2:
         v = v[:rng.randrange(13)] if rng.random() < 0.5 else v + [0]
-    return msgpack.packb(v)
+    # made a frame: one more element in the header, a correct CRC after them
+    packed = msgpack.packb(v)
+    if 0x90 <= packed[0] < 0x9f:
+        return seal(bytes([packed[0] + 1]) + packed[1:])
+    return packed
 
 
 def test_random_frames_never_raise():
@@ -171,7 +201,13 @@ def test_random_frames_never_raise():
     for _ in range(12000):
         r = rng.random()
         if r < 0.8:
-            data = mutate(rng, encode(random_values(rng)))
+            frame = encode(random_values(rng))
+            data = mutate(rng, frame)
+            # a mutated frame passes only if the mutation changed nothing
+            # (or by the CRC's 2**-16 chance: this seed has none)
+            if data != frame:
+                assert not check_decode(data)
+                continue
         else:
             data = odd_lists(rng)
         for buf in (data, bytearray(data)):
@@ -179,7 +215,7 @@ def test_random_frames_never_raise():
                 accepted += 1
             else:
                 rejected += 1
-    assert accepted > 1000 and rejected > 1000
+    assert accepted > 200 and rejected > 500, (accepted, rejected)
 
 
 @settings(max_examples=3000, deadline=None)
@@ -191,24 +227,113 @@ def test_arbitrary_bytes_never_raise(data):
 
 
 @settings(max_examples=3000, deadline=None)
-@given(values_st, st.lists(st.tuples(st.integers(0, 47), st.integers(0, 7)), max_size=4),
+@given(values_st, st.lists(st.tuples(st.integers(0, 47), st.integers(0, 7)), max_size=3),
        st.integers(0, iti.MAX_FRAME))
-def test_flipped_and_truncated_never_raise(values, flips, cut):
-    data = bytearray(encode(values))
+def test_flipped_and_truncated_are_rejected(values, flips, cut):
+    frame = encode(values)
+    data = bytearray(frame)
     for i, b in flips:
         if i < len(data):
             data[i] ^= 1 << b
-    check_decode(bytes(data))
+    # at most 3 bits differ: accepted only when nothing changed
+    assert check_decode(bytes(data)) == (bytes(data) == frame)
+    if cut < len(frame):
+        assert not check_decode(frame[:cut])
     check_decode(bytes(data[:cut]))
+
+
+def syndromes(n):
+    """The CRC (init 0, i.e. the linear part) of each single-bit error in an
+    n-byte frame: a frame with errors e passes iff the XOR of e's syndromes
+    is 0, since a good frame's CRC over all its bytes is 0."""
+    out = []
+    for bit in range(8 * n):
+        e = bytearray(n)
+        e[bit >> 3] = 0x80 >> (bit & 7)
+        out.append(binascii.crc_hqx(bytes(e), 0))
+    return out
+
+
+def test_crc_detects_every_error_up_to_three_bits_at_every_frame_length():
+    # The guarantee itself, for every frame length the format has (17..42
+    # bytes): no 1, 2 or 3 single-bit syndromes XOR to 0.
+    for n in range(17, 43):
+        syn = syndromes(n)
+        assert 0 not in syn, n                           # 1 bit
+        assert len(set(syn)) == len(syn), n              # 2 bits
+        have = set(syn)
+        for a in range(len(syn)):                        # 3 bits
+            sa = syn[a]
+            for b in range(a + 1, len(syn)):
+                assert sa ^ syn[b] not in have, (n, a, b)
+
+
+def test_every_three_bit_flip_of_a_paper_frame_is_rejected():
+    # 27 bytes: all C(216, 3) = 1 656 360 patterns through decode_into
+    frame = bytearray(encode([3, 4242, 3, 0, 1, 12345, -8765, 16000, -9000, 12, 11, 3]))
+    n = len(frame)
+    assert n == 27
+    it = iti.Itinerary()
+    dec = iti.decode_into
+    accepted = patterns = 0
+    masks = [(bit >> 3, 1 << (bit & 7)) for bit in range(8 * n)]
+    for a in range(8 * n):
+        ia, ma = masks[a]
+        frame[ia] ^= ma
+        for b in range(a + 1, 8 * n):
+            ib, mb = masks[b]
+            frame[ib] ^= mb
+            for ic, mc in masks[b + 1:]:
+                frame[ic] ^= mc
+                accepted += dec(frame, n, it)
+                frame[ic] ^= mc
+            patterns += 8 * n - b - 1
+            frame[ib] ^= mb
+        frame[ia] ^= ma
+    assert patterns == 1656360 and accepted == 0
+    assert values_of(it) == [0] * 12
+
+
+def corrupt(rng, frame):
+    """What the radio fault injector does to a frame: 1-3 distinct bit flips,
+    or a truncation (sometimes with flips too)."""
+    data = bytearray(frame)
+    if rng.random() < 0.5:
+        data = data[:rng.randrange(len(data))]
+    if data:
+        for bit in rng.sample(range(8 * len(data)), min(8 * len(data), rng.randint(1, 3))):
+            data[bit >> 3] ^= 1 << (bit & 7)
+    return bytes(data)
+
+
+def test_ten_thousand_corrupted_frames_all_rejected():
+    rng = random.Random(8)
+    it = iti.Itinerary()
+    rejected = 0
+    for _ in range(10000):
+        data = corrupt(rng, encode(random_values(rng)))
+        if not iti.decode_into(data, len(data), it):
+            rejected += 1
+    assert rejected == 10000
+    assert values_of(it) == [0] * 12
 
 
 def test_msgpack_packb_frames_decode():
     rng = random.Random(1)
     for _ in range(3000):
         values = random_values(rng)
-        frame = msgpack.packb([iti.VERSION] + values)
+        frame = msgpack_frame(values)
         it = iti.Itinerary()
         assert iti.decode_into(frame, len(frame), it) and values_of(it) == values
+
+
+def test_version_1_frames_are_rejected():
+    # the format before the CRC: 13 elements, version 1
+    rng = random.Random(2)
+    for _ in range(200):
+        old = msgpack.packb([1] + random_values(rng))
+        it = iti.Itinerary()
+        assert not iti.decode_into(old, len(old), it)
 
 
 def test_odd_buffers_never_raise():
@@ -226,6 +351,7 @@ sys.path.append("/input")
 import gc
 import micropython
 from firmware import itinerary as iti
+from firmware.crc import crc16
 
 XY = 0x3fffffff
 ext = ([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 65535, 65535, 255],
@@ -245,7 +371,11 @@ buf = bytearray(iti.MAX_FRAME)
 bad = []
 for tail in (b"\xce\x40\x00\x00\x00", b"\xce\xff\xff\xff\xff", b"\xd2\x80\x00\x00\x00",
              b"\xd2\x7f\xff\xff\xff", b"\xd2\xc0\x00\x00\x00"):
-    bad.append(bytes([0x9d, 1, 0, 0, 0, 0, 0]) + tail + bytes(6))
+    f = bytearray(bytes([0x9e, 2, 0, 0, 0, 0, 0]) + tail + bytes(6) + b"\xcd\x00\x00")
+    c = crc16(f, 0, len(f) - 2)         # sealed: the parser must refuse it
+    f[-2] = c >> 8
+    f[-1] = c & 0xff
+    bad.append(bytes(f))
 sizes = [0, 0, 0]
 good = [0]
 rejected = [0]
@@ -315,6 +445,6 @@ def test_round_trip_on_32bit_wasi_micropython_heap_locked():
     f = lines[0].split()
     assert f[1:4] == ["ok", "0", "0"], lines[0]
     assert int(f[4]) == 3 * 303 and int(f[5]) == 5 * 302, lines[0]
-    assert f[6:9] == ["39", "30", str(len(encode(
+    assert f[6:9] == ["42", "33", str(len(encode(
         [1, 2, 3, 0, 1, 16000, -9000, -129, 65536, 4, 5, 6])))], lines[0]
     assert f[9] == "3", lines[0]

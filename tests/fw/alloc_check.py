@@ -182,12 +182,33 @@ class _Motors:
         self.spray[self.k] = spray
 
 
+class _Nvs:
+    # a flash page: the record copied byte by byte into a buffer made once,
+    # as a board's driver would, so the firmware's write path is measured
+    def __init__(self):
+        self.page = bytearray(64)
+        self.n = 0
+        self.writes = 0
+
+    def read_into(self, buf):
+        return 0                        # a new board
+
+    def write(self, buf, n):
+        i = 0
+        while i < n:
+            self.page[i] = buf[i]
+            i += 1
+        self.n = n
+        self.writes += 1
+
+
 class ReplayHal:
     def __init__(self, rec):
         self.rec = rec
         self.gnss = _Gnss(rec)
         self.radio = _Radio(rec)
         self.motors = _Motors(len(rec.cmd))
+        self.nvs = _Nvs()
         self.k = 0
 
     def at(self, k):

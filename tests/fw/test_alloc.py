@@ -1,17 +1,20 @@
 # The tick allocates nothing in steady state: 200 ticks with 3 peers, counted
 # with gc.mem_alloc() and micropython.mem_total() (which also catches
-# heap-allocated bytecode frames), then 20 more under heap_lock().
+# heap-allocated bytecode frames), then 20 more under heap_lock(). On the
+# paper field a spray completes inside the measured ticks, so the NVS
+# record's update and write are measured too.
 # Under CPython only the record/replay path is checked (same commands).
 import alloc_check
 from alloc_check import IS_MICROPYTHON, measure, paper_case, km_case, record, ReplayHal, replay
 from firmware.robot import Firmware
 
 
-def _check(case):
+def _check(case, writes):
     fw, allocated, frames, locked_ok, same = measure(case)
     assert same, "replayed commands differ from the recorded ones"
     assert fw.peers.n == 3
     assert fw.counters.replans == 0
+    assert fw.counters.nvs_writes == writes
     assert fw.counters.frames_rx > 500
     assert allocated == 0, "tick allocated %d bytes" % allocated
     assert frames == 0, "tick allocated %d bytes of frames (mem_total)" % frames
@@ -20,12 +23,12 @@ def _check(case):
 
 def test_tick_allocates_nothing_paper_field():
     if IS_MICROPYTHON:
-        _check(paper_case())
+        _check(paper_case(), 1)
 
 
 def test_tick_allocates_nothing_km_rows():
     if IS_MICROPYTHON:
-        _check(km_case())
+        _check(km_case(), 0)
 
 
 def test_replay_reproduces_the_run():
@@ -37,3 +40,6 @@ def test_replay_reproduces_the_run():
     assert [(m.vx[k], m.vy[k], m.spray[k]) for k in range(300)] == rec.cmd
     assert fw.peers.n == 3
     assert fw.x == recorded.x and fw.y == recorded.y
+    # the spray completed at tick 257 is on record, inside the measured window
+    assert [k for k in range(300) if m.spray[k]][-1] == 257
+    assert hal.nvs.writes == 1 and fw.counters.nvs_writes == 1

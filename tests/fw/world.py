@@ -2,7 +2,10 @@
 # Runs under CPython and MicroPython. Bodies are holonomic discs that move by
 # the commanded velocity each tick; GNSS is real NMEA (GGA) from the true
 # position; the radio delivers every frame of tick k to all others at k+1,
-# optionally dropping frames of chosen robots.
+# optionally dropping frames of chosen robots. Each body has an in-memory
+# NVS device, and World.reboot() replaces a body's firmware by a new one
+# that boots where the body stands. Ground truth of spraying: each body's
+# completed spray runs (where, how long), in Body.sprays.
 from firmware.field import PointLineMap
 from firmware.gnss import LocalFrame
 from firmware.robot import Config, Firmware
@@ -54,11 +57,29 @@ class Motors:
         self.spray = spray
 
 
-class Hal:
+class Nvs:
+    # a flash page: the last record written survives the firmware
     def __init__(self):
+        self.data = b""
+        self.writes = 0
+
+    def read_into(self, buf):
+        n = min(len(self.data), len(buf))
+        buf[0:n] = self.data[0:n]
+        return n
+
+    def write(self, buf, n):
+        self.data = bytes(buf[0:n])
+        self.writes += 1
+
+
+class Hal:
+    def __init__(self, nvs=None):
         self.gnss = Gnss()
         self.radio = Radio()
         self.motors = Motors()
+        if nvs is not None:
+            self.nvs = nvs
 
 
 class Body:
@@ -74,6 +95,9 @@ class Body:
         self.path = []
         self.start_ms = 0          # the firmware is switched on at this time
         self.heading = None        # rad; None until the first move
+        self.sprays = []           # completed spray runs: (x, y, ms)
+        self.spray_ms = 0          # the current run so far
+        self.boots = [(0, x, y)]   # (ms, x, y) of each firmware start
 
 
 class World:
@@ -89,16 +113,31 @@ class World:
         self.opposite_in_row = 0   # ticks with two robots in a row, opposite ways
         self.in_row_log = []       # per tick: [(robot, row or 0), ...]
 
-    def add(self, robot, priority, targets, garage, start=None, start_ms=0, **kw):
+    def add(self, robot, priority, targets, garage, start=None, start_ms=0, nvs=True, **kw):
         cfg = Config(robot, priority, self.plm, self.frame, targets, garage,
                      tick_ms=self.tick_ms, **kw)
-        hal = Hal()
+        hal = Hal(Nvs() if nvs else None)
         fw = Firmware(cfg, hal)
         p = start if start is not None else garage
         b = Body(fw, hal, p[0], p[1])
         b.start_ms = start_ms
+        b.boots = [(start_ms, b.x, b.y)]
         self.bodies.append(b)
         return b
+
+    def reboot(self, b, after_ms=0, keep_nvs=True):
+        """b's firmware dies now; a new one with the same configuration
+        starts after_ms later where the body stands (it stops meanwhile).
+        keep_nvs: the new one finds the NVS as the old one left it, else
+        the store is new and empty (a body without one stays without)."""
+        nvs = getattr(b.hal, "nvs", None)
+        if nvs is not None and not keep_nvs:
+            nvs = Nvs()
+        b.hal = Hal(nvs)
+        b.fw = Firmware(b.fw.cfg, b.hal)
+        b.start_ms = self.now + after_ms
+        b.boots.append((b.start_ms, b.x, b.y))
+        self._end_spray(b)
 
     def step(self):
         t_s = self.now / 1000.0
@@ -117,11 +156,24 @@ class World:
                     if o is not b and not o.deaf:
                         o.hal.radio.inbox.append(f)
             b.hal.radio.sent = []
+            self._spray(b)
             self._move(b)
             b.path.append((b.x, b.y))
         self._distances()
         self._rows()
         self.now += self.tick_ms
+
+    def _spray(self, b):
+        # a run of spraying ticks at one spot (the body stands while it sprays)
+        if b.hal.motors.spray and self.now >= b.start_ms:
+            b.spray_ms += self.tick_ms
+        else:
+            self._end_spray(b)
+
+    def _end_spray(self, b):
+        if b.spray_ms:
+            b.sprays.append((b.x, b.y, b.spray_ms))
+            b.spray_ms = 0
 
     def _move(self, b):
         # Turn in place towards the commanded direction, then drive.
@@ -168,8 +220,8 @@ class World:
         for b in self.bodies:
             j = self.row_of(b)
             log.append((b.fw.cfg.robot, j))
-            if not j:
-                continue
+            if not j or self.now < b.start_ms:
+                continue        # (a firmware not running yet has no direction)
             # heading along the row: +1 towards B, -1 towards A
             d = 1 if b.fw.direction == 0 else -1
             if j in seen and seen[j] != d:
@@ -191,3 +243,64 @@ class World:
             if until is None and self.done():
                 return True
         return False
+
+    # -- ground truth for the reboot tests --------------------------------------
+    def field(self, x, y):
+        return self.plm.s_of(int(x), int(y)), self.plm.t_of(int(x), int(y))
+
+    def spray_counts(self, b, spray_ms=3000):
+        """How often each of b's targets was sprayed: complete spray runs
+        (the whole spray time) on the target's row line within 0.1 m of its
+        projection."""
+        plm = self.plm
+        tg = [self.field(p[0], p[1]) for p in b.fw.cfg.targets]
+        counts = [0] * len(tg)
+        for x, y, ms in b.sprays:
+            if ms < spray_ms:
+                continue
+            s, t = self.field(x, y)
+            for k in range(len(tg)):
+                sp, tp = tg[k]
+                if plm.row_of_t(t) == plm.row_of_t(tp) and abs(s - sp) <= 100:
+                    counts[k] += 1
+        return counts
+
+    def corridor(self, t):
+        # the row whose corridor t is in, 0 beside the field
+        half = self.plm.spacing // 2
+        if t < -half or t >= self.plm.row_t(self.plm.rows) + half:
+            return 0
+        return self.plm.row_of_t(t)
+
+    def row_violations(self, b):
+        """Moves between the row ends from one row corridor into another (or
+        in from beside the field): driving across crop rows."""
+        bad = []
+        prev = None
+        for x, y in b.path:
+            s, t = self.field(x, y)
+            inside = 0 < s < self.plm.length
+            here = self.corridor(t)
+            if prev is not None and inside and prev[0] and here != prev[1]:
+                bad.append((int(x), int(y)))
+            prev = (inside, here)
+        return bad
+
+    def crop_hits(self, b, radius=300):
+        """Ticks with b's disc over a crop row between the row ends."""
+        plm = self.plm
+        half = plm.spacing // 2
+        n = 0
+        for x, y in b.path:
+            s, t = self.field(x, y)
+            if s <= -radius or s >= plm.length + radius:
+                continue
+            crop = ((t + plm.spacing) // plm.spacing) * plm.spacing - half  # nearest
+            if abs(t - crop) < radius:
+                n += 1
+        return n
+
+    def home(self, b):
+        g = b.fw.cfg.garage
+        return b.fw.state == 7 and abs(b.x - g[0]) < 50 and abs(b.y - g[1]) < 50
+
