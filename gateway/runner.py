@@ -35,6 +35,10 @@ class _Gnss:
 
 
 class _Radio:
+    # frames the radio holds for the firmware: it reads up to 32 a tick, and
+    # what it has not read yet waits for the next tick, up to this many
+    QUEUE = 256
+
     def __init__(self):
         self.inbox = []
         self.outbox = []
@@ -154,7 +158,12 @@ class RobotRunner:
     def step(self, tick, sim_ms, nmea, rx_frames):
         """Tick the firmware once; -> (cmd fields, frames sent this tick)."""
         self.hal.gnss.data = nmea
-        self.hal.radio.inbox = list(rx_frames)
+        radio = self.hal.radio
+        radio.inbox.extend(rx_frames)
+        over = len(radio.inbox) - radio.QUEUE
+        if over > 0:                    # a full receive queue drops the oldest
+            del radio.inbox[:over]
+            radio.dropped += over
         self.fw.tick(sim_ms)
         tx = self.hal.radio.outbox
         self.hal.radio.outbox = []
