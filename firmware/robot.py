@@ -469,6 +469,11 @@ class Firmware:
 
     # -- the tick ---------------------------------------------------------------
     def tick(self, now_ms):
+        # A gap in my own ticks (the chip was stopped, or cut off from its
+        # GNSS feed) means the motor controller's watchdog closed the valve:
+        # a spray in progress must start again, it has to be continuous.
+        if self.state == SPRAYING and age(now_ms, self.now) > 2 * self.cfg.tick_ms:
+            self.spray_start = now_ms
         self.now = now_ms
         self._read_gnss()
         self._read_radio()

@@ -172,3 +172,35 @@ def test_motor_watchdog_stops_a_silent_robot(tmp_path):
     assert step[49:52].min() > 0 and step[52:].max() == 0
     assert r.watchdog_stops[1] == 1
     assert [e for e in events(tmp_path, "watchdog") if e["robot"] == 1]
+
+
+class _Gap(InprocTransport):
+    """Robot 0 neither hears nor answers during ticks [a, b) (a process paused)."""
+
+    def __init__(self, configs, a, b):
+        super().__init__(configs)
+        self.a, self.b, self.tick = a, b, 0
+
+    def offline(self):
+        return {0} if self.a <= self.tick < self.b else set()
+
+    def exchange(self, tick, sim_ms, inputs, wait=True):
+        self.tick = tick + 1
+        return super().exchange(tick, sim_ms, inputs, wait)
+
+
+def test_a_spray_cut_by_an_outage_starts_again(tmp_path):
+    sc = load("paper", targets=6, seed=2)
+    clean = run(sc, "itinerary", str(tmp_path / "clean"), transport="inproc", picture=False)
+    first = min(e["t_ms"] for e in events(tmp_path / "clean", "spray") if e["robot"] == 0)
+    # robot 0 goes silent 1.5 s into its first 3 s spray, for 1 s: the
+    # watchdog closes its valve, so the firmware must spray that plant anew
+    a = (first - 1500) // 100
+    configs = robot_configs(sc, "itinerary")
+    r = Run(sc, configs, _Gap(configs, a, a + 10), str(tmp_path / "gap"), "itinerary",
+            picture=False)
+    s = r.run()
+    assert s["targets_sprayed"] == clean["targets_sprayed"] == 6
+    assert s["verdict"]["live"], s["verdict"]
+    again = min(e["t_ms"] for e in events(tmp_path / "gap", "spray") if e["robot"] == 0)
+    assert again >= first + 1000 + 1500
