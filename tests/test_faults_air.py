@@ -425,3 +425,13 @@ def test_10000_corrupted_frames_none_accepted():
     c = runner.fw.counters
     assert c.frames_rx == 0
     assert c.frames_rejected == air.corrupted_to[1]
+
+
+def test_copies_for_robots_that_cannot_receive_are_not_delivered_or_counted():
+    # robot 2 is offline (paused, cut off) when its copies fall due
+    air = Air(4, 1, faults=faults("corrupt p=1"))
+    for s in range(4):
+        air.transmit(0, s, frame(s, 0), LINE, [0, 1, 2, 3])
+    got = air.due(1, receivers={0, 1, 3})
+    assert sorted(got) == [0, 1, 3] and air.delivered == 9
+    assert air.corrupted_to == [3, 3, 0, 3]

@@ -100,7 +100,8 @@ class Run:
         self.files = RunFiles(out_dir)
         self.files.scenario(scenario)
         self.states = [0] * n
-        self.counters = [[0] * len(Counters.NAMES) for _ in range(n)]
+        self.counters = [[0] * len(Counters.NAMES) for _ in range(n)]   # as last reported
+        self.counter_base = [[0] * len(Counters.NAMES) for _ in range(n)]  # of earlier boots
         self.unresponsive = {}          # robot -> t_ms it was given up
         self.last_v = np.zeros((n, 2))
         # the motor controllers: the last command each body got, and when
@@ -140,7 +141,7 @@ class Run:
         speed = np.hypot(self.last_v[:, 0], self.last_v[:, 1])
         nmea = self.gnss.sentences(k, t_ms / 1000.0, b.pos, b.heading, speed)
         with self.lock:
-            due = self.air.due(k)
+            due = self.air.due(k, set(self._receivers(offline)))
         inputs = {self.ids[j]: (nmea[j], due.get(self.ids[j], []))
                   for j in live if self.ids[j] not in offline}
         answers = self.transport.exchange(k, t_ms, inputs, wait=self.clock == "lockstep")
@@ -210,7 +211,7 @@ class Run:
                 return
             receivers = self._receivers(self._offline())
             self.air.transmit(self.tick, sender, frame, self.bodies.pos, receivers)
-            now = self.air.due(self.tick)
+            now = self.air.due(self.tick, set(receivers))
         for i, frames in now.items():
             self.transport.deliver(i, frames)
 
@@ -283,6 +284,12 @@ class Run:
         old = self.counters[j]
         if len(counters) != len(old):
             return
+        if counters[_CIDX["frames_tx"]] < old[_CIDX["frames_tx"]]:
+            # a restarted firmware counts from 0 again: keep the run's totals
+            base = self.counter_base[j]
+            for c in range(len(old)):
+                base[c] += old[c]
+            old = self.counters[j] = [0] * len(old)
         for name in AVOID_COUNTERS:
             c = _CIDX[name]
             if counters[c] > old[c]:
@@ -338,7 +345,7 @@ class Run:
         per = []
         total = {v: 0 for v in DECISIONS.values()}
         for j, i in enumerate(self.ids):
-            c = dict(zip(names, self.counters[j]))
+            c = dict(zip(names, (a + b for a, b in zip(self.counters[j], self.counter_base[j]))))
             dec = {DECISIONS[k]: c[k] for k in AVOID_COUNTERS}
             for key, val in dec.items():
                 total[key] += val

@@ -182,10 +182,14 @@ class Air:
             self.duplicated += 1
             due.append(copy)
 
-    def due(self, tick):
-        """{receiver: [frames]} to deliver before `tick`'s GNSS message."""
+    def due(self, tick, receivers=None):
+        """{receiver: [frames]} to deliver before `tick`'s GNSS message.
+        `receivers`: who can take frames now (None = everyone); copies for
+        the others (a robot paused, cut off or gone) are lost, uncounted."""
         out = {}
         for j, f, corrupted in self.queue.pop(tick, ()):
+            if receivers is not None and j not in receivers:
+                continue
             out.setdefault(j, []).append(f)
             self.delivered += 1
             if corrupted:
