@@ -1,5 +1,6 @@
 """The `ridgelink` command."""
 import argparse
+import math
 import os
 import signal
 import sys
@@ -131,15 +132,15 @@ def max_time(sc, v):
     from sim.scenario import ScenarioError
     if v is None:
         return
-    if not v > 0:
-        raise ScenarioError("--max-time = %r: must be > 0 (seconds of sim time)" % v)
+    if not (math.isfinite(v) and v > 0):
+        raise ScenarioError("--max-time = %r: must be a number > 0 (seconds of sim time)" % v)
     sc.timing.max_time = v
 
 
 def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock="lockstep",
          listen=None, external=False, tick_timeout=5.0, ready_timeout=30.0, quiet=False,
          run_id=None, zenoh_config=None):
-    from sim.faults.checker import one_line
+    from sim.faults.checker import one_line, passed
     from sim.faults.schedule import needs_zenoh
     from sim.studies import report
     from sim.running.configs import METHODS
@@ -176,7 +177,7 @@ def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock=
         print("outputs in %s" % os.path.abspath(out))
     else:
         print(one_line(v))
-    return 0 if v["safe"] and v["live"] else 1
+    return 0 if passed(v) else 1
 
 
 def _sweep(a):
@@ -189,8 +190,8 @@ def _sweep(a):
     if a.robots is not None and a.robots < 1:
         return _fail("--robots must be >= 1, got %d" % a.robots)
     try:
-        if a.max_time is not None and not a.max_time > 0:
-            return _fail("--max-time = %r: must be > 0 (seconds of sim time)" % a.max_time)
+        if a.max_time is not None and not (math.isfinite(a.max_time) and a.max_time > 0):
+            return _fail("--max-time = %r: must be a number > 0 (seconds of sim time)" % a.max_time)
         sweep(a.scenario, targets=targets, seeds=a.seeds, seed_base=a.seed_base,
               methods=methods, robots=a.robots, out_dir=a.out, jobs=a.jobs,
               max_time=a.max_time)
@@ -213,8 +214,8 @@ def _chaos(a):
         v = getattr(a, name)
         if v is not None and v < (1 if name == "robots" else 0):
             return _fail("--%s must be >= %d, got %d" % (name, 1 if name == "robots" else 0, v))
-    if a.max_time is not None and not a.max_time > 0:
-        return _fail("--max-time = %r: must be > 0 (seconds of sim time)" % a.max_time)
+    if a.max_time is not None and not (math.isfinite(a.max_time) and a.max_time > 0):
+        return _fail("--max-time = %r: must be a number > 0 (seconds of sim time)" % a.max_time)
     kinds = [k.strip() for k in a.faults.split(",") if k.strip()] if a.faults else None
     try:
         rows = chaos(a.runs, a.seed, scenario=a.scenario, robots=a.robots, targets=a.targets,
@@ -225,10 +226,10 @@ def _chaos(a):
     except KeyboardInterrupt:
         sys.stderr.write("\nridgelink: interrupted\n")
         return 130
-    bad = [r for r in rows if not (r["safe"] and r["live"])]
+    bad = [r for r in rows if not r["passed"]]
     for r in bad:
-        print("run %d FAILED (%s, %s): %s" % (r["run"], "unsafe" if not r["safe"] else "not live",
-                                              r["violations"], r["folder"]))
+        what = "unsafe" if not r["safe"] else "not live" if not r["live"] else "instrument fault"
+        print("run %d FAILED (%s, %s): %s" % (r["run"], what, r["violations"], r["folder"]))
         print("  replay: %s" % r["command"])
     print("%d runs: %d unsafe, %d not live; chaos.csv and report.md in %s" % (
         len(rows), sum(1 for r in rows if not r["safe"]), sum(1 for r in rows if not r["live"]),

@@ -168,8 +168,9 @@ def test_motor_watchdog_stops_a_silent_robot(tmp_path):
     step = np.hypot(*np.diff(path, axis=0).T)
     # step[k - 1]: how far it moved in tick k; its last answer was tick 49
     assert step[40:49].min() > 0          # driving before it went silent
-    # its last command is still applied while no older than cmd_timeout (0.3 s), then stop
-    assert step[49:52].min() > 0 and step[52:].max() == 0
+    # its last command drives on while it is no older than cmd_timeout (0.3 s)
+    # by the end of the tick (ticks 50 and 51), then the body stops
+    assert step[49:51].min() > 0 and step[51:].max() == 0
     assert r.watchdog_stops[1] == 1
     assert [e for e in events(tmp_path, "watchdog") if e["robot"] == 1]
 
@@ -204,3 +205,17 @@ def test_a_spray_cut_by_an_outage_starts_again(tmp_path):
     assert s["verdict"]["live"], s["verdict"]
     again = min(e["t_ms"] for e in events(tmp_path / "gap", "spray") if e["robot"] == 0)
     assert again >= first + 1000 + 1500
+
+
+def test_waiting_out_a_fault_is_not_a_stall(tmp_path):
+    # the robots stand without a fix for 100 s; the fault ends: they finish
+    s = faulted(tmp_path, "gnss_off at=5 duration=100", targets=4)
+    assert not s["stalled"] and s["complete"] and s["verdict"]["live"]
+    assert s["sim_time_s"] > 105
+
+
+def test_spraying_is_not_a_stall(tmp_path):
+    sc = load("paper", robots=1, targets=4)
+    sc.timing.stall_time = 2.0            # shorter than one 3 s spray
+    s = run(sc, "itinerary", str(tmp_path), transport="inproc", picture=False)
+    assert not s["stalled"] and s["complete"]

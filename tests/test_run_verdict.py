@@ -32,8 +32,9 @@ def test_max_time_ends_unfinished_runs(tmp_path):
     assert r.returncode == 1 and "timed_out" in r.stdout
     s = summary(tmp_path)
     assert s["sim_time_s"] == pytest.approx(20.0) and not s["complete"]
-    bad = ridgelink("run", "paper", "--max-time", "0", "--out", tmp_path)
-    assert bad.returncode == 2 and "--max-time" in bad.stderr
+    for v in ("0", "inf", "nan"):
+        bad = ridgelink("run", "paper", "--max-time", v, "--out", tmp_path)
+        assert bad.returncode == 2 and "--max-time" in bad.stderr and bad.stderr.count("\n") == 1
 
 
 def test_resolved_scenario_repeats_the_run(tmp_path):

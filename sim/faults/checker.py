@@ -17,7 +17,10 @@ decide (Jepsen-style):
 """
 
 # faults that take a robot out of the work while they last
-DISABLING = ("kill", "pause", "disconnect", "gnss_off", "gnss_stuck")
+DISABLING = ("kill", "pause", "disconnect", "gnss_off", "gnss_stuck", "restart",
+             "router_restart")
+# violations of the instrument itself: the run's history cannot be trusted
+INVARIANTS = ("corrupt_accepted", "fault_not_started", "fault_not_ended")
 
 
 def _disables(f):
@@ -27,7 +30,9 @@ def _disables(f):
 
 
 def explanation(run, robot, t_end):
-    """The fault that explains why `robot` did not finish, or None."""
+    """The fault that explains why `robot` did not finish, or None. A fault
+    explains it when it lasts to the end of the run: to max_time (a run
+    that ended early, stalled, does not shorten a fault that would end)."""
     if robot in run.killed:
         for f in run.faults:
             if f.kind == "kill" and f.started and f.hits(robot):
@@ -52,7 +57,8 @@ def verdict(run, summary):
         violations.append(v)
     safe = m.collisions == 0 and m.crop_damage == 0
 
-    why_robot = {i: explanation(run, i, t_end) for i in run.ids}
+    t_max = run.max_ticks * run.tick_ms
+    why_robot = {i: explanation(run, i, t_max) for i in run.ids}
     unexplained, explained = [], {}
     for t in range(len(run.targets)):
         if m.sprayed[t]:
@@ -87,22 +93,29 @@ def verdict(run, summary):
             if rejected < n and i not in run.unresponsive:
                 violations.append({"t_ms": t_end, "type": "corrupt_accepted", "robot": i,
                                    "corrupted": int(n), "rejected": int(rejected)})
+    last_tick = (run.tick - 1) * run.tick_ms     # faults start and end at tick starts
     for f in run.faults:
-        if t_end > f.start_ms and not f.started:
+        if last_tick >= f.start_ms and not f.started:
             violations.append({"t_ms": t_end, "type": "fault_not_started", "fault": f.spec()})
         if f.started and not f.ended:
             violations.append({"t_ms": t_end, "type": "fault_not_ended", "fault": f.spec()})
     live = not unexplained and not not_home_unexplained
     violations.sort(key=lambda v: v["t_ms"])
     return {"safe": bool(safe), "live": bool(live),
+            "instrument_ok": not any(v["type"] in INVARIANTS for v in violations),
             "violations": violations,
             "unexplained_unsprayed": unexplained,
             "explained_unsprayed": {str(t): w for t, w in sorted(explained.items())}}
 
 
+def passed(v):
+    """Safe, live, and the instrument kept its own invariants."""
+    return v["safe"] and v["live"] and v.get("instrument_ok", True)
+
+
 def one_line(v):
     """The verdict as one line for the printed summary."""
-    if v["safe"] and v["live"]:
+    if passed(v):
         return "verdict: safe and live"
     words = []
     kinds = {}
@@ -111,6 +124,8 @@ def one_line(v):
     what = ", ".join("%s x%d" % (k, n) if n > 1 else k for k, n in sorted(kinds.items()))
     words.append("safe" if v["safe"] else "UNSAFE")
     words.append("live" if v["live"] else "NOT LIVE")
+    if not v.get("instrument_ok", True):
+        words.append("INSTRUMENT FAULT")
     line = "verdict: %s (%s)" % (", ".join(words), what)
     for x in v["violations"]:
         if x.get("why"):

@@ -137,7 +137,7 @@ class Fault:
 
 def _num(v):
     v = float(v)
-    return ("%d" % v) if v == int(v) else ("%g" % v)
+    return ("%d" % v) if v == int(v) else repr(v)
 
 
 def _spec_value(k, v):

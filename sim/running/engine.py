@@ -97,6 +97,7 @@ class Run:
         self.gnss = GnssInjector(f.origin, g.rate, self.tick_s, g.noise, g.fix, scenario.seed,
                                  **({"faults": gnss} if gnss else {}))
         self.lock = threading.Lock()        # the air and the bodies, against _forward
+        self.offline_now = set()
         self.files = RunFiles(out_dir)
         self.files.scenario(scenario)
         self.states = [0] * n
@@ -138,6 +139,7 @@ class Run:
         b = self.bodies
         live = self._live()
         offline = self._offline()
+        self.offline_now = offline      # for _forward, which runs in a Zenoh callback
         speed = np.hypot(self.last_v[:, 0], self.last_v[:, 1])
         nmea = self.gnss.sentences(k, t_ms / 1000.0, b.pos, b.heading, speed)
         with self.lock:
@@ -183,12 +185,13 @@ class Run:
                 self.history.append(ev)
             self.files.event(ev)
         self.files.trajectory(t_next, self.ids, b.pos, b.heading, self.states)
-        self._stall(t_next)
+        self._stall(t_next, spray)
 
     def _motors(self, t_ms):
         """The velocities the bodies drive this tick: each body's last command
-        while it is younger than cmd_timeout, else stop (the watchdog)."""
-        fresh = (t_ms - self.cmd_ms) <= self.cmd_timeout_ms
+        while it stays no older than cmd_timeout to the end of this tick,
+        else stop (the watchdog)."""
+        fresh = (t_ms + self.tick_ms - self.cmd_ms) <= self.cmd_timeout_ms
         fresh &= self.bodies.active
         for j in range(len(self.ids)):
             moving = bool(self.cmd_v[j].any()) or bool(self.cmd_spray[j])
@@ -209,7 +212,7 @@ class Run:
         with self.lock:
             if sender not in self.ids or sender in self.unresponsive:
                 return
-            receivers = self._receivers(self._offline())
+            receivers = self._receivers(self.offline_now)
             self.air.transmit(self.tick, sender, frame, self.bodies.pos, receivers)
             now = self.air.due(self.tick, set(receivers))
         for i, frames in now.items():
@@ -253,12 +256,15 @@ class Run:
         return {"t_ms": t_ms, "type": "fault", "fault": f.kind, "phase": phase,
                 "index": f.index, "spec": f.spec()}
 
-    def _stall(self, t_ms):
-        """No live robot that still has work moved for stall_time: the run is stuck."""
+    def _stall(self, t_ms, spray):
+        """No live robot that still has work moved (or sprayed) for stall_time,
+        and no fault that is going to end is still on: the run is stuck."""
         home = self.metrics.home_ms
         working = [j for j in self._live() if home[j] < 0]
         b = self.bodies
-        if any(b.speed[j] > 0 or b.turning[j] for j in working):
+        waiting_out = any(f.started and not f.ended and f.end_ms is not None
+                          for f in self.faults)
+        if waiting_out or any(b.speed[j] > 0 or b.turning[j] or spray[j] for j in working):
             self.moved_ms = t_ms
         elif working and t_ms - self.moved_ms >= self.stall_ms:
             self.stalled = {"t_ms": t_ms, "type": "stalled",

@@ -30,7 +30,8 @@ import time
 
 import numpy as np
 
-from sim.faults.schedule import GNSS, PROCESS, RADIO, TRANSPORT, ZENOH_ONLY
+from sim.faults.checker import passed
+from sim.faults.schedule import GNSS, PROCESS, RADIO, TRANSPORT, needs_zenoh
 
 INTENSITIES = ("low", "medium", "high")
 _COUNT = {"low": (1, 2), "medium": (2, 3), "high": (3, 5)}
@@ -91,14 +92,17 @@ def draw_schedule(rng, kinds, intensity, n_robots, baseline_s, max_time_s):
     """A list of --fault SPEC strings."""
     lo, hi = _COUNT[intensity]
     k = int(rng.integers(lo, hi + 1))
-    horizon = max(5.0, 0.8 * (baseline_s or max_time_s / 2))
+    # every fault starts and (but a kill) ends at least a second before max_time
+    horizon = min(max(5.0, 0.8 * (baseline_s or max_time_s / 2)), max_time_s - 1.5)
     specs = []
     for _ in range(k):
         kind = kinds[int(rng.integers(len(kinds)))]
-        at = round(float(rng.uniform(0.0, horizon)), 1)
+        at = round(float(rng.uniform(0.0, max(0.0, horizon))), 1)
         d0, d1 = _DUR[intensity]
         dur = round(float(rng.uniform(d0, d1)) * _SHORT.get(kind, 1.0), 1)
-        dur = max(0.5, min(dur, max_time_s - at - 1.0))
+        dur = min(max(0.5, dur), round(max_time_s - at - 1.0, 1))
+        if dur <= 0:
+            continue
         words = [kind, "at=%g" % at]
         if kind != "kill":
             words.append("duration=%g" % dur)
@@ -149,11 +153,14 @@ def replay_command(spec, out="replay"):
     return " ".join(shlex.quote(w) for w in words)
 
 
-def _scenario(spec, faults=()):
+def _scenario(spec, faults=(), clean=False):
+    """The run's scenario plus `faults`; clean: without the file's own faults."""
     from sim.scenario import load
     sc = load(spec["scenario"], robots=spec["robots"], targets=spec["targets"], seed=spec["seed"])
     if spec.get("max_time"):
         sc.timing.max_time = spec["max_time"]
+    if clean:
+        sc.faults = []
     sc.add_faults(list(faults))
     return sc
 
@@ -162,14 +169,15 @@ def _task(spec):
     """One chaos run in a worker: baseline, schedule, faulted run."""
     from sim.running.launcher import run
     with tempfile.TemporaryDirectory(prefix="ridgelink-chaos-") as tmp:
-        base = run(_scenario(spec), spec["method"], os.path.join(tmp, "base"),
-                   transport="inproc", picture=False)
+        # the baseline is fault-free: without the scenario file's own faults too
+        sc0 = _scenario(spec, clean=True)
+        base = run(sc0, spec["method"], os.path.join(tmp, "base"), transport="inproc",
+                   picture=False)
         rng = np.random.default_rng([spec["chaos_seed"], spec["run"]])
-        sc0 = _scenario(spec)
         faults = draw_schedule(rng, spec["kinds"], spec["intensity"], sc0.robots.count,
                                base["makespan_s"], sc0.timing.max_time)
         spec = dict(spec, faults=faults,
-                    transport="zenoh" if any(f.split()[0] in ZENOH_ONLY for f in faults)
+                    transport="zenoh" if needs_zenoh(_scenario(spec, faults).faults)
                     else "inproc")
         folder = os.path.join(tmp, "run")
         error = None
@@ -178,7 +186,7 @@ def _task(spec):
                     picture=True)
         except Exception as e:          # a run that could not run is a failure, named
             s, error = None, "%s: %s" % (type(e).__name__, " ".join(str(e).split()))
-        ok = s is not None and s["verdict"]["safe"] and s["verdict"]["live"]
+        ok = s is not None and passed(s["verdict"])
         kept = None
         if not ok:
             kept = os.path.join(spec["out"], "runs", "run-%03d" % spec["run"])
@@ -194,12 +202,12 @@ def _row(spec, base, s, error, kept):
     row = {"run": spec["run"], "seed": spec["seed"], "faults": " ; ".join(spec["faults"]),
            "transport": spec["transport"], "baseline_makespan_s": base["makespan_s"]}
     if s is None:
-        row.update(safe=False, live=False, collisions=None, crop_damage=None,
+        row.update(safe=False, live=False, passed=False, collisions=None, crop_damage=None,
                    targets_sprayed=None, targets_total=base["targets_total"], makespan_s=None,
                    violations="error: " + error)
     else:
         v = s["verdict"]
-        row.update(safe=v["safe"], live=v["live"], collisions=s["collisions"],
+        row.update(safe=v["safe"], live=v["live"], passed=passed(v), collisions=s["collisions"],
                    crop_damage=s["crop_damage"], targets_sprayed=s["targets_sprayed"],
                    targets_total=s["targets_total"], makespan_s=s["makespan_s"],
                    violations=" ".join(sorted({x["type"] for x in v["violations"]})))
@@ -209,7 +217,8 @@ def _row(spec, base, s, error, kept):
     return row
 
 
-COLUMNS = ("run", "seed", "faults", "transport", "safe", "live", "collisions", "crop_damage",
+COLUMNS = ("run", "seed", "faults", "transport", "safe", "live", "passed", "collisions",
+           "crop_damage",
            "targets_sprayed", "targets_total", "makespan_s", "baseline_makespan_s",
            "violations", "folder", "command")
 
@@ -240,6 +249,11 @@ def chaos(runs, seed, scenario=None, robots=None, targets=None, kinds=None, inte
     spec0 = {"scenario": scenario, "robots": robots, "targets": targets, "max_time": max_time,
              "method": method, "seed": seed}
     _scenario(spec0)                   # a bad scenario fails here, in one line
+    try:
+        # the schedule runs on the baseline's scenario: check it can run here
+        _scenario(dict(spec0, seed=seed), clean=True)
+    except Exception as e:
+        raise ChaosError("chaos: %s" % e)
     out = pathlib.Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ChaosError("--out %s: is a file, not a folder" % out_dir)
@@ -315,12 +329,13 @@ def report(rows, meta):
         lines.append("| %s | %d | %d | %d | %s |" % (
             k, len(rs), sum(1 for r in rs if not r["safe"]), sum(1 for r in rs if not r["live"]),
             "%+.1f %%" % (100 * np.mean(over)) if over else "–"))
-    fails = [r for r in rows if not (r["safe"] and r["live"])]
+    fails = [r for r in rows if not r["passed"]]
     lines += ["", "## Failing runs", ""]
     if not fails:
         lines.append("None.")
     for r in fails:
         lines += ["- run %d (seed %d): %s; %s" % (
-            r["run"], r["seed"], "unsafe" if not r["safe"] else "not live", r["violations"]),
+            r["run"], r["seed"], "unsafe" if not r["safe"] else
+            "not live" if not r["live"] else "instrument fault", r["violations"]),
             "  `%s`" % r["command"]]
     return "\n".join(lines) + "\n"
