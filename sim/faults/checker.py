@@ -29,7 +29,7 @@ def _disables(f):
     return f.kind in DISABLING
 
 
-def explanation(run, robot, t_end):
+def explanation(run, robot, t_max):
     """The fault that explains why `robot` did not finish, or None. A fault
     explains it when it lasts to the end of the run: to max_time (a run
     that ended early, stalled, does not shorten a fault that would end)."""
@@ -38,7 +38,7 @@ def explanation(run, robot, t_end):
             if f.kind == "kill" and f.started and f.hits(robot):
                 return f.spec()
     for f in run.faults:
-        if f.started and f.hits(robot) and _disables(f) and (f.end_ms is None or f.end_ms >= t_end):
+        if f.started and f.hits(robot) and _disables(f) and (f.end_ms is None or f.end_ms >= t_max):
             return f.spec()
     return None
 

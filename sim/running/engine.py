@@ -127,8 +127,7 @@ class Run:
         return [k for k, i in enumerate(self.ids) if i not in self.unresponsive]
 
     def _offline(self):
-        off = getattr(self.transport, "offline", None)
-        return off() if off is not None else set()
+        return self.transport.offline()
 
     def _receivers(self, offline):
         return [self.ids[q] for q in self._live() if self.ids[q] not in offline]
@@ -226,16 +225,15 @@ class Run:
                 self.moved_ms = t_ms
                 if f.kind in ZENOH_ONLY:
                     self.transport.fault_start(f)
-                if f.kind == "kill":
-                    for i in self._hit(f):
-                        self.killed.setdefault(i, t_ms)
                 self.files.event(self._fault_event(f, t_ms, "start"))
+                if f.kind == "kill":
+                    for j, i in enumerate(self.ids):
+                        if f.hits(i) and i not in self.killed:
+                            self.killed[i] = t_ms
+                            if i not in self.unresponsive:
+                                self._give_up(j, t_ms, "killed")
             if f.started and not f.ended and f.end_ms is not None and t_ms >= f.end_ms:
                 self._end_fault(f, t_ms)
-        for i in self.killed:
-            j = self.ids.index(i)
-            if i not in self.unresponsive:
-                self._give_up(j, t_ms, "killed")
 
     def _end_fault(self, f, t_ms, why=None):
         f.ended = True
@@ -247,9 +245,6 @@ class Run:
         if why:
             ev["reason"] = why
         self.files.event(ev)
-
-    def _hit(self, f):
-        return [i for i in self.ids if f.hits(i)]
 
     @staticmethod
     def _fault_event(f, t_ms, phase):

@@ -176,14 +176,13 @@ def _task(spec):
         rng = np.random.default_rng([spec["chaos_seed"], spec["run"]])
         faults = draw_schedule(rng, spec["kinds"], spec["intensity"], sc0.robots.count,
                                base["makespan_s"], sc0.timing.max_time)
+        sc = _scenario(spec, faults)
         spec = dict(spec, faults=faults,
-                    transport="zenoh" if needs_zenoh(_scenario(spec, faults).faults)
-                    else "inproc")
+                    transport="zenoh" if needs_zenoh(sc.faults) else "inproc")
         folder = os.path.join(tmp, "run")
         error = None
         try:
-            s = run(_scenario(spec, faults), spec["method"], folder, transport=spec["transport"],
-                    picture=True)
+            s = run(sc, spec["method"], folder, transport=spec["transport"], picture=True)
         except Exception as e:          # a run that could not run is a failure, named
             s, error = None, "%s: %s" % (type(e).__name__, " ".join(str(e).split()))
         ok = s is not None and passed(s["verdict"])
