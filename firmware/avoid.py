@@ -33,6 +33,7 @@ C3 = 4
 C4 = 5        # waiting while a lower-priority robot detours out of my way
 OTHER = 6
 HEAD_ON = 7
+CLAIM = 8     # waiting in a siding for a lane claim (firmware/claims.py)
 
 
 def outranks(fw, i):
@@ -70,6 +71,14 @@ def _row_peer(fw, i):
         return C1A
     if _peer_entry_dir(fw, i) == fw.want_dir:
         return NONE
+    # Type 1b by priority, as the paper, between robots that are only
+    # heading for the row; a lane claim in use (held) beats one that is not.
+    if not fw.peers.silent(i, fw.now, fw.cfg.peer_timeout_ms):
+        if fw.me.held and not p.held:
+            return NONE
+        if p.held and not fw.me.held:
+            fw.conflict_peer = p.robot
+            return C1B
     if outranks(fw, i) or fw.peers.silent(i, fw.now, fw.cfg.peer_timeout_ms):
         fw.conflict_peer = p.robot
         return C1B
@@ -77,13 +86,21 @@ def _row_peer(fw, i):
 
 
 def _rel(fw, i):
-    # Peer i relative to me, in my direction of motion (Q10 unit us, ut):
-    # fw.along (mm ahead) and fw.lat (mm to the side, >= 0). False if far.
-    rs = fw.peers.s[i] - fw.s
-    rt = fw.peers.t[i] - fw.t
+    # Peer i relative to me (see _rel_at), at its reported position.
+    return _rel_at(fw, fw.peers.s[i], fw.peers.t[i])
+
+
+def _rel_at(fw, s, t):
+    # The point (s, t) relative to me, in my direction of motion (Q10 unit
+    # us, ut): fw.along (mm ahead) and fw.lat (mm to the side, >= 0).
+    # False if far. The point is kept in fw.ps, fw.pt.
+    rs = s - fw.s
+    rt = t - fw.t
     far = fw.reach
     if rs > far or rs < -far or rt > far or rt < -far:
         return False
+    fw.ps = s
+    fw.pt = t
     fw.along = (rs * fw.us + rt * fw.ut) >> 10
     lat = (rt * fw.us - rs * fw.ut) >> 10
     fw.lat = lat if lat >= 0 else -lat
@@ -91,17 +108,64 @@ def _rel(fw, i):
 
 
 def blocked(fw):
-    """Code of the first peer in my corridor ahead within the safe distance."""
+    """Code of the first peer in my corridor ahead within the safe distance:
+    where it was when it sent its last frame, or -- if that frame is older
+    than a tick -- as far along its announced way as it could have driven
+    since (its speed times the frame's age)."""
     peers = fw.peers
     for i in range(peers.n):
-        if not _rel(fw, i):
-            continue
-        if fw.along <= 0 or fw.along >= fw.cfg.safe_distance or fw.lat >= fw.corridor:
-            continue
-        fw.conflict_peer = peers.its[i].robot
-        fw.block_i = i
-        return _kind(fw, i)
+        if _in_way(fw, i) if _rel(fw, i) else False:
+            return _block(fw, i)
+        if _moved(fw, i) and _in_way(fw, i):
+            return _block(fw, i)
     return NONE
+
+
+def _block(fw, i):
+    fw.conflict_peer = fw.peers.its[i].robot
+    fw.block_i = i
+    return _kind(fw, i)
+
+
+def _in_way(fw, i):
+    # The point _rel_at placed: in my corridor ahead within the safe
+    # distance. A robot that is done never moves again: it is in my way only
+    # if my disc, driving on to my goal, would touch it.
+    if fw.along <= 0 or fw.along >= fw.cfg.safe_distance or fw.lat >= fw.corridor:
+        return False
+    if fw.peers.its[i].state == DONE:
+        if fw.along <= fw.dgoal:
+            return fw.lat < fw.parked_gap
+        return hypot(fw.ps - fw.goal_s, fw.pt - fw.goal_t) < fw.parked_gap
+    return not (fw.along > fw.dgoal and _clear_of_goal(fw))
+
+
+def _moved(fw, i):
+    # Where peer i may be by now, if its news is old: _rel_at of that point,
+    # `e` mm along its announced way (not beyond the point it announced).
+    e = fw.peers.info_age(i, fw.now) - fw.cfg.tick_ms
+    if e <= 0 or fw.peers.its[i].state == DONE:
+        return False
+    if e > 2 * fw.cfg.peer_timeout_ms:
+        e = 2 * fw.cfg.peer_timeout_ms
+    return _ahead_of(fw, i, fw.cfg.speed * e // 1000)
+
+
+def _ahead_of(fw, i, e):
+    p = fw.peers
+    d = hypot(p.ts[i] - p.s[i], p.tt[i] - p.t[i])
+    if d <= fw.cfg.arrive_mm:
+        return False
+    if e > d:
+        e = d
+    s = p.s[i] + scale(e, p.ts[i] - p.s[i], d)
+    return _rel_at(fw, s, p.t[i] + scale(e, p.tt[i] - p.t[i], d))
+
+
+def _clear_of_goal(fw):
+    # A peer beyond the point I drive to is in my way only if it is near
+    # that point: I stop there.
+    return hypot(fw.ps - fw.goal_s, fw.pt - fw.goal_t) >= fw.corridor
 
 
 def yield_to(fw):

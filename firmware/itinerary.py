@@ -2,43 +2,58 @@
 
 Every robot broadcasts its itinerary (the paper's Table 1) in one frame:
 
-    one msgpack fixarray of 14 ints (first byte 0x9e)
+    one msgpack fixarray of 15 ints (first byte 0x9f)
     [VERSION, robot, seq, priority, path_type, direction,
-     x, y, tx, ty, jc, jl, state, crc]
+     x, y, tx, ty, jc, jl, state, claim, crc]
 
-Each of the first 13 ints uses the smallest msgpack encoding, chosen exactly
+Beyond the paper's Table 1, `claim` packs the two things the headland
+rules need (see firmware/claims.py) into one int of 30 bits, so that the
+frame stays a fixarray (at most 15 elements) and short:
+
+    bits 0..7    tm: the sender's GNSS time of day when it sent the frame,
+                 in 20 ms units, modulo 256 (5.12 s; 86 400 s is a multiple
+                 of it, so midnight does not break it). A receiver takes the
+                 difference with its own GNSS time as the frame's age.
+    bit  8       held: the lane claim is in use (else only posted)
+    bit  9       ldir: the claim's way along the lane (0 = to higher cells)
+    bits 10..11  sides: headland sides claimed (1 = A, 2 = B; 0 = no claim)
+    bits 12..20  lo: first lane cell claimed (0..511)
+    bits 21..29  hi: last lane cell claimed
+
+Each of the first 14 ints uses the smallest msgpack encoding, chosen exactly
 as msgpack-python's packer does (positive fixint, negative fixint, uint8/16/32
 for values > 127, int8/16/32 for values < -32), so the frame up to the CRC is
-``msgpack.packb(values)`` with the array header of 14, and any standard
+``msgpack.packb(values)`` with the array header of 15, and any standard
 msgpack decoder reads a frame.
 
 The last element, crc, is always a uint16 (0xcd, high byte, low byte): the
 CRC-16/CCITT-FALSE (firmware/crc.py: poly 0x1021, init 0xFFFF) of every byte
 of the frame before its two CRC bytes, the 0xcd tag included. So the CRC of
-a whole frame is 0, and the frame is one CRC codeword of at most 42 bytes
-(336 bits): every error of 1, 2 or 3 bits anywhere in it, and every burst of
+a whole frame is 0, and the frame is one CRC codeword of at most 47 bytes
+(376 bits): every error of 1, 2 or 3 bits anywhere in it, and every burst of
 up to 16 bits, is detected. The fixed width is deliberate (the one exception
 to smallest encodings): with a value-dependent width the check bits would
 not sit at a fixed place and a flip in the tag could shift them, so that
-guarantee would not hold. A truncated frame fails without the CRC: its 13
+guarantee would not hold. A truncated frame fails without the CRC: its 14
 values end where they did in the whole frame, not 3 bytes before its end.
 
 Valid ranges (anything else is never sent and never accepted):
 
-    VERSION 2 | robot, priority, state 0..255 | seq, jc, jl 0..65535
+    VERSION 3 | robot, priority, state 0..255 | seq, jc, jl 0..65535 | claim 0..2**30 - 1
     path_type, direction 0..1 | x, y, tx, ty -(2**30 - 1) .. 2**30 - 1 (mm)
 
-The largest frame is 42 bytes (MAX_FRAME = 48 leaves headroom); on the
-paper field 19..27 (most are 27: coordinates beyond 255 mm take 3 bytes).
+The largest frame is 47 bytes (MAX_FRAME = 48 leaves headroom); on the
+paper field 18..32 (most are 32: coordinates beyond 255 mm take 3 bytes,
+and the claim 5 once a claim was made).
 The coordinate bound keeps every value a small int on 32-bit boards.
 
 The decoder is tolerant in one way only: it accepts any msgpack int encoding
-of an in-range value among the 13 (other encoders may not minimise). It
-rejects: a header other than fixarray-14 (array16/array32 included), a
+of an in-range value among the 14 (other encoders may not minimise). It
+rejects: a header other than fixarray-15 (array16/array32 included), a
 version other than VERSION, non-int elements, 64-bit ints (0xcf/0xd3: never
 needed, and a 32-bit board could not read them without bigints),
 out-of-range values, a CRC not encoded as uint16 or not matching, truncation
-and trailing bytes. Version 1 (13 elements, no CRC) is not accepted: a
+and trailing bytes. Versions 1 (no CRC) and 2 (no claim) are not accepted: a
 fleet runs one firmware version.
 
 Both encode_into and decode_into are allocation-free on MicroPython and never
@@ -57,7 +72,7 @@ except ImportError:
 
 _IS_MP = sys.implementation.name == "micropython"
 
-VERSION = const(2)
+VERSION = const(3)
 MAX_FRAME = const(48)
 
 # path_type
@@ -82,14 +97,14 @@ HOMING = const(6)      # returning to the garage
 DONE = const(7)
 NO_FIX = const(8)
 
-_N = const(13)         # values per frame (the CRC follows them)
-_HEADER = const(0x9e)  # fixarray of 14: the values and the CRC
+_N = const(14)         # values per frame (the CRC follows them)
+_HEADER = const(0x9f)  # fixarray of 15: the values and the CRC
 _U16 = const(0xcd)     # the CRC's tag: always uint16, so its bytes are the last two
 _XY = const(0x3fffffff)
 
 # Per-element bounds, in frame order (element 0 is the version).
-_LO = (VERSION, 0, 0, 0, 0, 0, -_XY, -_XY, -_XY, -_XY, 0, 0, 0)
-_HI = (VERSION, 255, 65535, 255, 1, 1, _XY, _XY, _XY, _XY, 65535, 65535, 255)
+_LO = (VERSION, 0, 0, 0, 0, 0, -_XY, -_XY, -_XY, -_XY, 0, 0, 0, 0)
+_HI = (VERSION, 255, 65535, 255, 1, 1, _XY, _XY, _XY, _XY, 65535, 65535, 255, _XY)
 
 # Payload bytes for the tags 0xcc..0xd3; 0 marks the 64-bit ints we reject.
 _WIDTH = (1, 2, 4, 0, 1, 2, 4, 0)
@@ -113,6 +128,12 @@ class Itinerary:
         self.jc = 0       # current row (transition path: the row headed for); 0 = none
         self.jl = 0       # last row; 0 = none (garage)
         self.state = 0
+        self.tm = 0       # GNSS time of sending, 20 ms units mod 256
+        self.held = 0     # 1: the lane claim is in use
+        self.ldir = 0     # the claim's way along the lane: 0 up, 1 down
+        self.sides = 0    # lane claim: 1 = side A, 2 = side B, 3 = both, 0 = none
+        self.lo = 0       # lane cells claimed, lo..hi (firmware/claims.py)
+        self.hi = 0
 
     def copy_from(self, other):
         self.robot = other.robot
@@ -127,6 +148,12 @@ class Itinerary:
         self.jc = other.jc
         self.jl = other.jl
         self.state = other.state
+        self.tm = other.tm
+        self.held = other.held
+        self.ldir = other.ldir
+        self.sides = other.sides
+        self.lo = other.lo
+        self.hi = other.hi
 
 
 def _load(it):
@@ -144,6 +171,27 @@ def _load(it):
     v[10] = it.jc
     v[11] = it.jl
     v[12] = it.state
+    v[13] = _pack(it)
+
+
+def _pack(it):
+    # out of range parts make the word invalid (encode_into then sends nothing)
+    tm = it.tm
+    lo = it.lo
+    hi = it.hi
+    sd = it.sides
+    hd = it.held
+    ld = it.ldir
+    if not (_int(tm) and _int(lo) and _int(hi) and _int(sd) and _int(hd) and _int(ld)):
+        return -1
+    if not (0 <= tm <= 255 and 0 <= lo <= 511 and 0 <= hi <= 511
+            and 0 <= sd <= 3 and 0 <= hd <= 1 and 0 <= ld <= 1):
+        return -1
+    return tm | (hd << 8) | (ld << 9) | (sd << 10) | (lo << 12) | (hi << 21)
+
+
+def _int(v):
+    return type(v) is int
 
 
 def _store(it):
@@ -160,6 +208,13 @@ def _store(it):
     it.jc = v[10]
     it.jl = v[11]
     it.state = v[12]
+    w = v[13]
+    it.tm = w & 255
+    it.held = (w >> 8) & 1
+    it.ldir = (w >> 9) & 1
+    it.sides = (w >> 10) & 3
+    it.lo = (w >> 12) & 511
+    it.hi = (w >> 21) & 511
 
 
 def _valid(k):
@@ -301,7 +356,7 @@ def decode_into(buf, n, it):
 
 
 def _parse(buf, end):
-    # The 13 values into _vals; they must end exactly at `end`, where the
+    # The 14 values into _vals; they must end exactly at `end`, where the
     # CRC's tag is. (A separate function: one more local in decode_into
     # would make MicroPython heap-allocate its call frame.)
     i = 1

@@ -5,6 +5,17 @@ position in field coordinates. Nothing is ever removed: a peer that falls
 silent keeps its last claimed row and position (the firmware never assumes a
 silent robot has left). Updating is allocation-free.
 
+A full table makes room for the robots that matter: a frame of a robot not
+in the table evicts the peer farthest from me if that one is farther than
+the newcomer (`evicted`); otherwise the newcomer is dropped (`dropped`).
+So the table always holds the `size` nearest robots heard (by their last
+known positions), and no robot nearer than one it keeps is ever ignored.
+
+Each slot also keeps the frame's transit time (`lag`, ms: its age when it
+arrived, from the GNSS time it carries), so that `info_age` tells how old
+what I know of a peer is: the firmware grows a peer's possible position by
+its speed times that age.
+
 Frames of a peer that are not newer than its last one (duplicates, reordered
 frames) are dropped, unless the peer has been silent for longer than
 `timeout`: a robot that reboots counts its seq from 1 again, and without this
@@ -34,7 +45,10 @@ class PeerTable:
         self.t = [0] * size
         self.ts = [0] * size                         # where it is driving to
         self.tt = [0] * size
+        self.lag = [0] * size                        # ms the last frame was in transit
+        self.ms = self.mt = 0                        # my position (field mm), set by the owner
         self.dropped = 0                             # frames of robots beyond `size`
+        self.evicted = 0                             # far peers replaced by nearer ones
         self.old = 0                                 # duplicate / out-of-order frames
 
     def find(self, robot):
@@ -43,25 +57,53 @@ class PeerTable:
                 return i
         return -1
 
-    def update(self, it, now, plm):
-        """Store a decoded frame; returns False if it was old or had no slot."""
+    def update(self, it, now, plm, lag=0):
+        """Store a decoded frame (its transit time `lag` ms); returns False
+        if it was old or had no slot. Set `ms`, `mt` (my position, field mm)
+        first: a full table keeps the nearest robots."""
         i = self.find(it.robot)
         if i < 0:
-            if self.n == self.size:
-                self.dropped += 1
+            i = self._slot(it, plm)
+            if i < 0:
                 return False
-            i = self.n
-            self.n += 1
         elif not _newer(it.seq, self.its[i].seq) and not self._restarted(i, now):
             self.old += 1
             return False
         self.its[i].copy_from(it)
         self.heard[i] = now
+        self.lag[i] = lag
         self.s[i] = plm.s_of(it.x, it.y)
         self.t[i] = plm.t_of(it.x, it.y)
         self.ts[i] = plm.s_of(it.tx, it.ty)
         self.tt[i] = plm.t_of(it.tx, it.ty)
         return True
+
+    def _slot(self, it, plm):
+        # a slot for a robot not in the table, or -1
+        if self.n < self.size:
+            self.n += 1
+            return self.n - 1
+        i = self._farthest(_cheb(plm.s_of(it.x, it.y) - self.ms, plm.t_of(it.x, it.y) - self.mt))
+        if i < 0:
+            self.dropped += 1
+        else:
+            self.evicted += 1
+        return i
+
+    def _farthest(self, far):
+        # slot of the peer farthest from me (Chebyshev mm), if farther than
+        # `far`; else -1
+        k = -1
+        for i in range(self.n):
+            d = _cheb(self.s[i] - self.ms, self.t[i] - self.mt)
+            if d > far:
+                far = d
+                k = i
+        return k
+
+    def info_age(self, i, now):
+        """ms since peer i's last frame was sent (arrival age + transit)."""
+        return age(now, self.heard[i]) + self.lag[i]
 
     def _restarted(self, i, now):
         # silent for longer than the timeout: a new stream (a reboot) may begin
@@ -69,6 +111,12 @@ class PeerTable:
 
     def silent(self, i, now, timeout):
         return age(now, self.heard[i]) > timeout
+
+
+def _cheb(a, b):
+    a = a if a >= 0 else -a
+    b = b if b >= 0 else -b
+    return a if a > b else b
 
 
 def _newer(a, b):

@@ -58,7 +58,7 @@ restarted: see firmware/peers.py). Then it plans from where it stands:
 The remaining rows are worked from the end of their range nearer to the
 robot (plan.resume_path), and the route ends at the garage, as always.
 """
-from firmware import avoid
+from firmware import avoid, claims
 from firmware.crc import crc16, crc16_byte, INIT as CRC_INIT
 from firmware.fixed import mulq, hypot, scale
 from firmware.gnss import NmeaReader
@@ -103,7 +103,8 @@ class Config:
                  headland=2000, peer_timeout_ms=1000, avoid=True,
                  lane_offset=None, detour_step=None, detour_distance=None,
                  fix_timeout_ms=None, arrive_mm=20, max_peers=16,
-                 first_direction=None):
+                 first_direction=None, max_delay_ms=1000, settle_ms=None,
+                 lane_claims=True):
         self.robot = robot
         self.priority = priority
         self.plm = plm
@@ -127,6 +128,14 @@ class Config:
         self.fix_timeout_ms = fix_timeout_ms if fix_timeout_ms else 3 * tick_ms
         self.arrive_mm = arrive_mm
         self.max_peers = max_peers
+        # Radio delay the lane claims are designed for; a posted claim is
+        # granted after twice that plus three frames (firmware/claims.py).
+        self.max_delay_ms = max_delay_ms
+        self.settle_ms = settle_ms if settle_ms is not None else 2 * max_delay_ms + 3 * tick_ms
+        # False: no lane claims, only the fall-backs underneath them (the
+        # paper's types 3 and 4 where robots meet in a lane; for tests of
+        # those and for comparison)
+        self.lane_claims = lane_claims
         # The first row is entered from the garage's side of the field.
         if first_direction is None:
             gs = plm.s_of(garage[0], garage[1])
@@ -143,7 +152,10 @@ class Counters:
              "frames_old", "peers_dropped", "nmea_rejected",
              # booting: restarts away from the garage; targets the NVS record
              # said were sprayed; records refused; records written
-             "resumed", "nvs_restored", "nvs_rejected", "nvs_writes")
+             "resumed", "nvs_restored", "nvs_rejected", "nvs_writes",
+             # lane claims granted; waits for one in a siding; GNSS fixes
+             # repeated with an old time; far peers replaced by nearer ones
+             "claims", "claim_wait", "fixes_stale", "peers_evicted")
 
     def __init__(self):
         for name in self.NAMES:
@@ -161,6 +173,8 @@ class Counters:
             self.yield_4 += 1
         elif code == avoid.HEAD_ON:
             self.head_on += 1
+        elif code == avoid.CLAIM:
+            self.claim_wait += 1
         else:
             self.stop_other += 1
 
@@ -187,6 +201,7 @@ class Firmware:
         self.txbuf = bytearray(MAX_FRAME)
         # geometry derived once
         self.corridor = 2 * c.radius + c.radius // 3
+        self.parked_gap = 2 * c.radius + c.radius // 12    # clearance from a robot that is done
         self.reach = c.safe_distance + c.detour_distance + self.corridor
         self.detour_distance = c.detour_distance
         self.step = c.detour_step
@@ -199,6 +214,18 @@ class Firmware:
             room = min(room, g - c.lane_offset - self.corridor)
         self.max_level = max(1, room // c.detour_step)
         self.step_mm = c.speed * c.tick_ms // 1000
+        # A robot in its row this far from the row end leaves the lane free
+        # (lane traffic passes it a corridor apart): the siding's edge.
+        self.gate = max(0, self.corridor - c.lane_offset) + 100
+        self.parked = True          # in the garage, not left yet
+        self.post_mm = c.speed * c.settle_ms // 1000 + self.step_mm
+        self.way_mm = 0             # length of my claimed way (claims.way)
+        # a claim that I am through before a peer can get there does not
+        # wait for it: margin for hold-ups (claims._first)
+        self.first_mm = c.speed * (c.spray_ms + 2 * c.max_delay_ms) // 1000
+        self.claim_row = 0          # the row my held claim ends in (0: garage)
+        self.claim_since = 0        # when my pending claim was posted
+        self.tod = -1               # GNSS time of day of the last fix (ms)
         self.gs = self.plm.s_of(c.garage[0], c.garage[1])
         self.gt = self.plm.t_of(c.garage[0], c.garage[1])
         # position (world and field mm) and fix
@@ -223,6 +250,8 @@ class Firmware:
         self.path_s = self.path_t = 0
         self.us = self.ut = 0       # unit direction used by avoid (Q10)
         self.along = self.lat = 0
+        self.dgoal = 0              # mm to the goal I am aiming at
+        self.ps = self.pt = 0       # the peer point avoid.py tests
         self.conflict_peer = -1
         self.want_row = self.want_dir = 0     # the row type 1 is checked for
         self._vs = self._vt = 0
@@ -374,6 +403,7 @@ class Firmware:
         self.located = True
         if hypot(self.s - self.gs, self.t - self.gt) <= self.cfg.radius:
             return
+        self.parked = False
         self.counters.resumed += 1
         self.listening = True
         self.listen_start = self.now
@@ -388,6 +418,10 @@ class Firmware:
             self.state = WAITING
             self.path_s = self.s        # not moving: announce my own position
             self.path_t = self.t
+            # and no row or way yet: the plan is only provisional until I
+            # have heard my peers (a robot in a row may have to follow them)
+            self.path_type = TRANSITION
+            self.row = 0
             return False
         self.listening = False
         self._resume()
@@ -457,15 +491,25 @@ class Firmware:
             return A_TO_B if nb > na else B_TO_A
         return B_TO_A if 2 * self.s < self.plm.length else A_TO_B
 
-    def _defer(self):
-        row = self.wr[self.wi]
+    def _defer(self, row):
         k = 0
         while self.paths[k].row != row:
             k += 1
         self.paths = defer_row(self.paths, k)
         self.k = k
         self.counters.replans += 1
-        self._build_route(self.s, self.t)
+        # Still in my row: out by the end I was heading for (never turning
+        # back in a row, where a robot may follow me), then the new plan.
+        lead = []
+        i = self.wi
+        while i < len(self.wk) and (self.wk[i] == WP_EXIT or self.wk[i] == WP_OUT):
+            lead.append((self.ws[i], self.wt[i], self.wk[i], self.wr[i]))
+            i += 1
+        if lead:
+            d = self.wd[self.wi]
+            self._build_route(lead[-1][0], lead[-1][1], lead, d, [])
+        else:
+            self._build_route(self.s, self.t)
 
     # -- the tick ---------------------------------------------------------------
     def tick(self, now_ms):
@@ -499,6 +543,13 @@ class Firmware:
         n = self.hal.gnss.read_into(self.nmea)
         if n and self.reader.feed(self.nmea, n):
             r = self.reader
+            if r.time_ms >= 0 and r.time_ms == self.tod:
+                # the same time again: a receiver repeating an old fix,
+                # not a new one (the fix ages, and times out)
+                self.counters.fixes_stale += 1
+                self.counters.nmea_rejected = self.reader.rejected
+                return
+            self.tod = r.time_ms
             self.x = self.frame.x_mm(r.lon_deg, r.lon_min7)
             self.y = self.frame.y_mm(r.lat_deg, r.lat_min7)
             self.s = self.plm.s_of(self.x, self.y)
@@ -509,17 +560,39 @@ class Firmware:
 
     def _read_radio(self):
         c = self.counters
+        self.peers.ms = self.s
+        self.peers.mt = self.t
         for _ in range(_RX_PER_TICK):
             n = self.hal.radio.recv_into(self.rxbuf)
             if not n:
                 break
-            if decode_into(self.rxbuf, n, self.rx) and self.rx.robot != self.cfg.robot:
-                c.frames_rx += 1
-                self.peers.update(self.rx, self.now, self.plm)
-            else:
-                c.frames_rejected += 1
+            self._take(n)
         c.frames_old = self.peers.old
         c.peers_dropped = self.peers.dropped
+        c.peers_evicted = self.peers.evicted
+
+    def _take(self, n):
+        # one received frame of n bytes into the peer table
+        if decode_into(self.rxbuf, n, self.rx) and self.rx.robot != self.cfg.robot:
+            self.counters.frames_rx += 1
+            self.peers.update(self.rx, self.now, self.plm, self._lag())
+        else:
+            self.counters.frames_rejected += 1
+
+    def _tm(self):
+        # my GNSS time now, 20 ms units mod 256 (0 before any timed fix)
+        if self.tod < 0:
+            return 0
+        return ((self.tod + age(self.now, self.fix_ms)) // 20) & 255
+
+    def _lag(self):
+        # how long the frame in self.rx was on its way (ms), from the GNSS
+        # times of sending and of now; 0 if either has no time, or if the
+        # sender's clock looks ahead of mine
+        if self.tod < 0 or not self.rx.tm:
+            return 0
+        d = (self._tm() - self.rx.tm) & 255
+        return 0 if d >= 128 else 20 * d
 
     def _fix_ok(self):
         q = self.reader.quality
@@ -545,6 +618,16 @@ class Firmware:
             if not self._arrive():
                 return
         self._claim()
+        if self.cfg.avoid and self.cfg.lane_claims:
+            g = self._lane_claim()
+            if g == 0 or (g == 2 and self._to_gate()):
+                # Waiting for a claim, in a siding: I will not move before it
+                # is granted and heard, so I announce where I stand (peers
+                # that hear me late must not think I may be driving on).
+                self.path_s = self.s
+                self.path_t = self.t
+                self._stopped()
+                return
         if self.cfg.avoid and not self._avoid():
             self._stopped()      # (a back-off may have set a velocity)
             return
@@ -606,6 +689,7 @@ class Firmware:
             return False
         if k == WP_GARAGE:
             self.state = DONE
+            self.me.sides = self.me.held = 0     # home: nothing claimed
             return False
         if k == WP_EXIT:
             self.last_row = self.wr[self.wi]
@@ -636,6 +720,87 @@ class Firmware:
         if self.level:
             self.state = DETOUR
 
+    # -- lane claims (firmware/claims.py) ----------------------------------------
+    def _lane_claim(self):
+        """1: drive on; 2: drive on, but not beyond the gate of my row;
+        0: stay (in my garage)."""
+        m = self.me
+        k = self.wk[self.wi]
+        inside = claims.in_row(self)
+        if m.held:
+            if not (self.path_type == WORKING and self.row == self.claim_row):
+                self.claim_row = claims.way(self, self.wi)   # keep what lies ahead
+                return 1
+            if not claims.past_entry_gate(self):
+                return 1                # entering my next row
+            m.sides = m.held = 0        # in my next siding: released
+        if not (self.parked or (inside and k != WP_SPRAY and k != WP_ENTRY)):
+            m.sides = 0
+            if not inside:
+                # on the lane with no claim (a restart there): it is in use
+                self.claim_row = claims.way(self, self.wi)
+                m.held = 1
+            return 1
+        # Leaving a siding: decided and posted just in time, so that the
+        # claim settles while I drive to the gate (decided early, it would
+        # defer rows that are free by the time I get there, and hold up
+        # robots below me for nothing).
+        if not m.sides and not self.parked:
+            g = claims.gate_s(self) - self.s
+            if (g if g >= 0 else -g) > self.post_mm:
+                return 2
+        # Rule 1: only for a next row that is free for me.
+        self.stop_code_next = avoid.CLAIM
+        if not self._next_row_free() or claims.ahead_in_row(self):
+            m.sides = 0
+            return 0 if self.parked else 2
+        if not m.sides:
+            self.claim_since = self.now
+        self.claim_row = claims.way(self, self.wi)
+        if age(self.now, self.claim_since) >= self.cfg.settle_ms and claims.free(self):
+            m.held = 1
+            self.parked = False
+            self.counters.claims += 1
+            return 1
+        return 0 if self.parked else 2
+
+    def _next_row_free(self):
+        # The paper's type 1 for the row my next move enters (none: home).
+        # A row held the other way is deferred, unless it is my last one:
+        # then I wait in my siding, claiming nothing.
+        i = self.wi
+        n = len(self.wk)
+        while i < n and self.wk[i] != WP_ENTRY:
+            i += 1
+        if i == n:
+            return True
+        self.want_row = self.wr[i]
+        self.want_dir = self.wd[i]
+        code = avoid.row_conflict(self)
+        if not code:
+            return True
+        self.stop_code_next = code
+        if self._k_of(self.want_row) >= len(self.paths) - 1:
+            return False
+        if code == avoid.C1A:
+            self.counters.defer_1a += 1
+        else:
+            self.counters.defer_1b += 1
+        self._defer(self.want_row)      # (the new next row: checked next tick)
+        self._goal()
+        self._claim()
+        return False
+
+    def _to_gate(self):
+        # Drive no further than the gate: True when there (stop).
+        if claims.at_gate(self):
+            return True
+        self.goal_s = claims.gate_s(self)
+        self.goal_t = self.plm.row_t(self.plm.row_of_t(self.t))
+        self.path_s = self.goal_s
+        self.path_t = self.goal_t
+        return False
+
     def _avoid(self):
         """Apply Algorithm 3 for this tick; False when the robot must stop."""
         k = self.wk[self.wi]
@@ -643,12 +808,12 @@ class Firmware:
             self.want_row = self.row
             self.want_dir = self.wd[self.wi]
             code = avoid.row_conflict(self)
-            if code and self._k_of_row() < len(self.paths) - 1:
+            if code and self._k_of(self.row) < len(self.paths) - 1:
                 if code == avoid.C1A:
                     self.counters.defer_1a += 1
                 else:
                     self.counters.defer_1b += 1
-                self._defer()
+                self._defer(self.row)
                 self._goal()
                 self._claim()
             elif code:
@@ -718,8 +883,7 @@ class Firmware:
         self._world_velocity()
         return True
 
-    def _k_of_row(self):
-        row = self.wr[self.wi]
+    def _k_of(self, row):
         for k in range(len(self.paths)):
             if self.paths[k].row == row:
                 return k
@@ -777,6 +941,7 @@ class Firmware:
         es = self.goal_s - self.s
         et = self.goal_t - self.t
         d = hypot(es, et)
+        self.dgoal = d
         self.us = scale(1024, es, d)
         self.ut = scale(1024, et, d)
 
@@ -843,6 +1008,7 @@ class Firmware:
         m.jc = self.row
         m.jl = self.last_row
         m.state = self.state
+        m.tm = self._tm()
         n = encode_into(m, self.txbuf)
         if n:
             self.hal.radio.send(self.txbuf, n)

@@ -68,6 +68,10 @@ class VelocityObstacleFirmware(Firmware):
         self.last_v, self.me_v = self.me_v, np.zeros(2)
         return Firmware._control(self)
 
+    def _lane_claim(self):
+        # the velocity-obstacle methods avoid by velocity alone: no claims
+        return 1
+
     def _own_velocity(self):
         # measured, not commanded: the body turns in place before it drives
         cur = (self.s, self.t, self.now)

@@ -18,7 +18,7 @@ from firmware.gnss import LocalFrame
 from firmware.robot import Config, Counters, Firmware
 
 AVOID_COUNTERS = ("defer_1a", "defer_1b", "wait_1", "stop_2", "stop_3", "yield_4",
-                  "detour_4", "stop_other", "head_on", "back_off", "vo_adjust")
+                  "detour_4", "stop_other", "head_on", "back_off", "vo_adjust", "claim_wait")
 
 
 class _Gnss:

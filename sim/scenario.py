@@ -37,6 +37,9 @@ ASSIGNMENTS = ("random", "explicit")
 BUILTINS = ("paper", "rotated", "headon")
 _TOL = 1e-3          # m: tolerance of "on a row line" / "inside the field"
 _LANE_MARGIN = 0.2   # m: headland >= 2 * radius + this
+# m: garages at least 2 * radius + this apart, so that a robot parks beside a
+# parked neighbour with room for GNSS noise and its last approach
+_GARAGE_MARGIN = 0.1
 
 
 class ScenarioError(ValueError):
@@ -504,13 +507,15 @@ def _build(raw, ctx, source, default_name, *, robots=None, targets=None, seed=No
     if headland < need - 1e-9:
         raise ctx.err("field", "headland", headland,
                       f"must be >= 2 * radius + {_LANE_MARGIN} = {need:g} m (robots need a lane outside the crop)")
+    gap = 2.0 * radius + _GARAGE_MARGIN
     for i in range(len(garage)):
         for j in range(i):
             d = math.dist(garage[i], garage[j])
-            if d < 2.0 * radius - 1e-9:
+            if d < gap - 1e-9:
                 raise ctx.err(S, f"garage[{i}]", list(garage[i]),
                               f"is {d:.3f} m from garage[{j}] = {_fmt(list(garage[j]))}: robots of "
-                              f"radius {radius:g} m would overlap (slots at least {2 * radius:g} m apart)")
+                              f"radius {radius:g} m would touch (slots at least 2 * radius + "
+                              f"{_GARAGE_MARGIN:g} = {gap:g} m apart)")
     cmd_timeout = _num(ctx, S, "cmd_timeout", val(S, "cmd_timeout"))
     if cmd_timeout <= 0:
         raise ctx.err(S, "cmd_timeout", cmd_timeout, "must be > 0")

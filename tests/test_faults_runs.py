@@ -216,6 +216,7 @@ def test_waiting_out_a_fault_is_not_a_stall(tmp_path):
 
 def test_spraying_is_not_a_stall(tmp_path):
     sc = load("paper", robots=1, targets=4)
-    sc.timing.stall_time = 2.0            # shorter than one 3 s spray
+    # shorter than one 3 s spray (longer than the 2.3 s a lane claim settles)
+    sc.timing.stall_time = 2.5
     s = run(sc, "itinerary", str(tmp_path), transport="inproc", picture=False)
     assert not s["stalled"] and s["complete"]

@@ -82,7 +82,7 @@ def test_ambiguous_target_and_overlapping_garages_are_errors(tmp_path):
     with pytest.raises(ScenarioError, match="ambiguous"):
         load(str(p))
     p.write_text("[robots]\ncount = 2\ngarage = [[-2.5, 0.0], [-2.5, 0.4]]\n")
-    with pytest.raises(ScenarioError, match="would overlap"):
+    with pytest.raises(ScenarioError, match="would touch"):
         load(str(p))
     # beside the path is fine: plants stand on the ridges
     p.write_text("[targets]\npoints = [[5.0, -0.6], [6.0, 0.35]]\nowners = [0, 0]\n")

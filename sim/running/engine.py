@@ -46,7 +46,7 @@ from sim.world.physics import Bodies
 DECISIONS = {"defer_1a": "1a", "defer_1b": "1b", "wait_1": "1_wait", "stop_2": "2",
              "stop_3": "3", "detour_4": "4", "yield_4": "4_yield",
              "stop_other": "other", "head_on": "head_on", "back_off": "back_off",
-             "vo_adjust": "vo_adjust"}
+             "vo_adjust": "vo_adjust", "claim_wait": "claim"}
 _CIDX = {name: k for k, name in enumerate(Counters.NAMES)}
 
 

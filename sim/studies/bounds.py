@@ -1,9 +1,11 @@
 """Lower bounds on a fleet's makespan, so a sweep can show what conflicts cost.
 
 - **interference-free**: robot i alone in the field doing only its own
-  targets, from its own garage, with its own priority (a "solo" run, method
-  ``itinerary``, in-process); the fleet cannot finish before the slowest of
-  those solo runs: ``max(solo_times(sc))``.
+  targets, from its own garage, with its own priority (a "solo" run,
+  in-process, method ``none``: alone, a robot drives the same route under
+  every method, and without rules it never waits — the itinerary firmware
+  would let a lane claim settle first); the fleet cannot finish before the
+  slowest of those solo runs: ``max(solo_times(sc))``.
 - **perfect split**: one robot doing every target (method ``single``) takes
   T1; N robots cannot share that work better than ``T1 / N``. (Not a strict
   bound — N robots start from N garages and the split changes the routes —
@@ -43,7 +45,7 @@ def solo_time(sc, i):
     that solo run does not finish within the scenario's max_time."""
     from sim.running.launcher import run
     with tempfile.TemporaryDirectory(prefix="ridgelink-solo-") as d:
-        s = run(solo_scenario(sc, i), "itinerary", d, transport="inproc")
+        s = run(solo_scenario(sc, i), "none", d, transport="inproc")
     return None if s["makespan_s"] is None else float(s["makespan_s"])
 
 

@@ -68,7 +68,7 @@ def y(j):
 def subject(case):
     """Targets and garage of the measured robot (robot 0, priority 0)."""
     plm, x0, length = case
-    return [(x0 + length // 4, y(14)), (x0 + length - 2000, y(15))], (x0 - 2500, y(10))
+    return [(x0 + length // 4 - 1200, y(14)), (x0 + length - 2000, y(15))], (x0 - 2500, y(10))
 
 
 def subject_config(case):

@@ -40,6 +40,6 @@ def test_replay_reproduces_the_run():
     assert [(m.vx[k], m.vy[k], m.spray[k]) for k in range(300)] == rec.cmd
     assert fw.peers.n == 3
     assert fw.x == recorded.x and fw.y == recorded.y
-    # the spray completed at tick 257 is on record, inside the measured window
-    assert [k for k in range(300) if m.spray[k]][-1] == 257
+    # the spray completed at tick 256 is on record, inside the measured window
+    assert [k for k in range(300) if m.spray[k]][-1] == 256
     assert hal.nvs.writes == 1 and fw.counters.nvs_writes == 1

@@ -50,7 +50,8 @@ def test_fig2a_type_1a_defer_regardless_of_priority():
     w = World()
     low = w.add(1, 1, [(8000, y(5))], (A_GARAGE, y(5)))
     # the higher-priority robot comes later, from the B side, for rows 5 and 8
-    high = w.add(0, 0, [(4000, y(5)), (6000, y(8))], (B_GARAGE, y(6)), start_ms=8000)
+    # (once `low` works in row 5: before, it only heads for it, type 1b)
+    high = w.add(0, 0, [(4000, y(5)), (6000, y(8))], (B_GARAGE, y(6)), start_ms=10000)
     run(w)
     assert c(high).defer_1a == 1 and c(high).replans == 1
     assert rows(high) == [8, 5]
@@ -87,10 +88,14 @@ def test_fig2d_type_3_rear_waits_while_front_turns_into_row():
     assert c(front).stop_3 == 0
 
 
+# Figure 2E/F and Figure 14: opposite robots in one lane. Lane claims keep
+# them from meeting (test_lane_claims_keep_opposite_robots_apart); the
+# paper's type-4 detour underneath is tested with the claims switched off,
+# as where robots meet in a lane after lost frames.
 def test_fig2e_type_4_lower_priority_detours():
     w = World()
-    up = w.add(0, 0, [(4000, y(12))], (A_GARAGE, y(2)))
-    down = w.add(1, 1, [(10000, y(2))], (A_GARAGE, y(12)))
+    up = w.add(0, 0, [(4000, y(12))], (A_GARAGE, y(2)), lane_claims=False)
+    down = w.add(1, 1, [(10000, y(2))], (A_GARAGE, y(12)), lane_claims=False)
     run(w)
     assert c(down).detour_4 == 1
     assert c(up).detour_4 == 0
@@ -100,8 +105,8 @@ def test_fig2e_type_4_lower_priority_detours():
 
 def test_fig2f_type_4_priorities_reversed():
     w = World()
-    up = w.add(1, 1, [(4000, y(12))], (A_GARAGE, y(2)))
-    down = w.add(0, 0, [(10000, y(2))], (A_GARAGE, y(12)))
+    up = w.add(1, 1, [(4000, y(12))], (A_GARAGE, y(2)), lane_claims=False)
+    down = w.add(0, 0, [(10000, y(2))], (A_GARAGE, y(12)), lane_claims=False)
     run(w)
     assert c(up).detour_4 == 1
     assert c(down).detour_4 == 0
@@ -109,9 +114,9 @@ def test_fig2f_type_4_priorities_reversed():
 
 def test_fig14_three_robots_two_detours():
     w = World()
-    r0 = w.add(0, 0, [(4000, y(14))], (A_GARAGE, y(2)))
-    r1 = w.add(1, 1, [(10000, y(2))], (A_GARAGE, y(12)))
-    r2 = w.add(2, 2, [(12000, y(3))], (A_GARAGE, y(14)))
+    r0 = w.add(0, 0, [(4000, y(14))], (A_GARAGE, y(2)), lane_claims=False)
+    r1 = w.add(1, 1, [(10000, y(2))], (A_GARAGE, y(12)), lane_claims=False)
+    r2 = w.add(2, 2, [(12000, y(3))], (A_GARAGE, y(14)), lane_claims=False)
     run(w)
     assert c(r0).detour_4 == 0
     assert c(r1).detour_4 >= 1
@@ -176,8 +181,9 @@ def test_lower_priority_makes_room_at_crossings():
     # perimeter), the lower priority backs off or steps aside.
     for start_ms in (0, 3000, 15000):
         w = World()
-        r0 = w.add(0, 0, [(15000, y(3))], (A_GARAGE, y(3)))
-        r1 = w.add(1, 1, [(8000, y(9))], (B_GARAGE, y(1)), start_ms=start_ms)
+        r0 = w.add(0, 0, [(15000, y(3))], (A_GARAGE, y(3)), lane_claims=False)
+        r1 = w.add(1, 1, [(8000, y(9))], (B_GARAGE, y(1)), start_ms=start_ms,
+                   lane_claims=False)
         run(w)
         assert c(r1).back_off >= 1
         assert c(r0).back_off == 0

@@ -13,18 +13,50 @@ if not IS_MICROPYTHON:
 from firmware import itinerary as iti
 from firmware.crc import crc16
 
+# The 12 plain values, in frame order (after the version).
 FIELDS = ("robot", "seq", "priority", "path_type", "direction",
           "x", "y", "tx", "ty", "jc", "jl", "state")
+# The parts of the claim word (the 13th value), low bits first.
+PARTS = ("tm", "held", "ldir", "sides", "lo", "hi")
+SHIFTS = (0, 8, 9, 10, 12, 21)
+WIDTHS = (8, 1, 1, 2, 9, 9)
+ATTRS = FIELDS + PARTS
 XY = 2 ** 30 - 1
+CLAIM_MAX = 2 ** 30 - 1
 RANGES = {
     "robot": (0, 255), "seq": (0, 65535), "priority": (0, 255),
     "path_type": (0, 1), "direction": (0, 1),
     "x": (-XY, XY), "y": (-XY, XY), "tx": (-XY, XY), "ty": (-XY, XY),
     "jc": (0, 65535), "jl": (0, 65535), "state": (0, 255),
+    "tm": (0, 255), "held": (0, 1), "ldir": (0, 1), "sides": (0, 3),
+    "lo": (0, 511), "hi": (0, 511),
 }
-# Index of x in a frame whose earlier fields are all single-byte ints.
-X_AT = 7
+# Index of each element in a frame whose earlier elements are all single
+# bytes (the zero frame): header 0, version 1, robot 2, ... state 13, claim 14.
+AT = {}
+for _k, _name in enumerate(FIELDS):
+    AT[_name] = 2 + _k
+AT["claim"] = 14
+X_AT = AT["x"]
+CLAIM_AT = AT["claim"]
 TAIL = 3          # the CRC element: 0xcd, high byte, low byte
+ZERO_LEN = 18     # header, 14 one-byte values, the CRC element
+MAX_LEN = 47      # every value at its widest (the claim word 5 bytes)
+
+
+def claim_of(parts):
+    # the claim word from its 6 parts, straight from the bit layout
+    w = 0
+    for p, s in zip(parts, SHIFTS):
+        w |= p << s
+    return w
+
+
+def parts_of(w):
+    out = []
+    for s, b in zip(SHIFTS, WIDTHS):
+        out.append((w >> s) & ((1 << b) - 1))
+    return out
 
 
 def crc_bits(data):
@@ -39,7 +71,7 @@ def crc_bits(data):
 
 
 def seal(body):
-    # header + 13 values -> a whole frame: the uint16 CRC of all bytes before it
+    # header + 14 values -> a whole frame: the uint16 CRC of all bytes before it
     body = bytes(body) + b"\xcd"
     c = crc_bits(body)
     return body + bytes([c >> 8, c & 0xff])
@@ -49,15 +81,33 @@ def body_of(frame):
     return frame[:-TAIL]
 
 
+def put(body, name, enc):
+    # a zero-frame body with element `name` replaced by the bytes enc
+    i = AT[name]
+    return body[:i] + enc + body[i + 1:]
+
+
+def uint_enc(v):
+    # smallest msgpack encoding of 0 <= v < 2**32, written out independently
+    if v < 128:
+        return bytes([v])
+    if v < 256:
+        return bytes([0xcc, v])
+    if v < 65536:
+        return bytes([0xcd, v >> 8, v & 0xff])
+    return bytes([0xce, v >> 24, (v >> 16) & 0xff, (v >> 8) & 0xff, v & 0xff])
+
+
 def make(values):
+    # values for ATTRS in order; missing trailing ones (the claim parts) stay 0
     it = iti.Itinerary()
-    for name, v in zip(FIELDS, values):
+    for name, v in zip(ATTRS, values):
         setattr(it, name, v)
     return it
 
 
 def values_of(it):
-    return [getattr(it, name) for name in FIELDS]
+    return [getattr(it, name) for name in ATTRS]
 
 
 def encode(it):
@@ -72,9 +122,20 @@ def decodes(frame):
     return values_of(it) if ok else None
 
 
+SAMPLE_CLAIM = (200, 1, 1, 2, 5, 9)   # tm, held, ldir, sides, lo, hi
+
+
 def sample():
     return make([3, 4242, 7, iti.WORKING, iti.B_TO_A,
-                 12345, -8765, 16000, -9000, 12, 11, iti.SPRAYING])
+                 12345, -8765, 16000, -9000, 12, 11, iti.SPRAYING] + list(SAMPLE_CLAIM))
+
+
+def biggest():
+    return make([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 65535, 65535, 255,
+                 255, 1, 1, 3, 511, 511])
+
+
+ZEROS = [0] * len(ATTRS)
 
 
 class Lcg:
@@ -88,7 +149,7 @@ class Lcg:
 
 
 def test_constants():
-    assert iti.VERSION == 2 and iti.MAX_FRAME == 48
+    assert iti.VERSION == 3 and iti.MAX_FRAME == 48
     assert (iti.WORKING, iti.TRANSITION) == (0, 1)
     assert (iti.A_TO_B, iti.B_TO_A, iti.UP, iti.DOWN) == (0, 1, 0, 1)
     states = (iti.GARAGE, iti.TO_ROW, iti.IN_ROW, iti.SPRAYING, iti.WAITING,
@@ -96,9 +157,24 @@ def test_constants():
     assert states == tuple(range(9))
 
 
+def test_claim_layout():
+    # the parts tile bits 0..29 exactly, without gaps or overlaps
+    mask = 0
+    for s, b in zip(SHIFTS, WIDTHS):
+        part = ((1 << b) - 1) << s
+        assert mask & part == 0, s
+        mask |= part
+    assert mask == CLAIM_MAX
+    for name, b in zip(PARTS, WIDTHS):
+        assert RANGES[name] == (0, (1 << b) - 1), name
+    assert claim_of((255, 1, 1, 3, 511, 511)) == CLAIM_MAX
+    assert parts_of(CLAIM_MAX) == [255, 1, 1, 3, 511, 511]
+    assert claim_of(SAMPLE_CLAIM) == 0x01205bc8
+
+
 def test_defaults_are_zero_ints():
     it = iti.Itinerary()
-    for name in FIELDS:
+    for name in ATTRS:
         v = getattr(it, name)
         assert type(v) is int and v == 0, name
 
@@ -108,6 +184,9 @@ def test_copy_from():
     b = iti.Itinerary()
     b.copy_from(a)
     assert values_of(b) == values_of(a)
+    c = biggest()
+    b.copy_from(c)
+    assert values_of(b) == values_of(c)
 
 
 def test_crc_check_value():
@@ -127,18 +206,45 @@ def test_crc_check_value():
 
 def test_known_frame():
     frame = encode(sample())
+    # claim: tm 200 | held 1 << 8 | ldir 1 << 9 | sides 2 << 10 | lo 5 << 12
+    # | hi 9 << 21 = 0xc8 + 0x100 + 0x200 + 0x800 + 0x5000 + 0x1200000
     expected = bytes([
-        0x9e, 0x02, 0x03, 0xcd, 0x10, 0x92, 0x07, 0x00, 0x01,
+        0x9f, 0x03, 0x03, 0xcd, 0x10, 0x92, 0x07, 0x00, 0x01,
         0xcd, 0x30, 0x39,            # x 12345
         0xd1, 0xdd, 0xc3,            # y -8765
         0xcd, 0x3e, 0x80,            # tx 16000
         0xd1, 0xdc, 0xd8,            # ty -9000
         0x0c, 0x0b, 0x03,
-        0xcd, 0x2b, 0x55])           # crc 0x2b55 of the 24 bytes before it
+        0xce, 0x01, 0x20, 0x5b, 0xc8,  # claim 0x01205bc8
+        0xcd, 0xbe, 0x10])           # crc 0xbe10 of the 30 bytes before it
     assert frame == expected, frame
-    assert crc_bits(frame[:-2]) == 0x2b55
+    assert len(frame) == 32
+    assert crc_bits(frame[:-2]) == 0xbe10
     assert crc_bits(frame) == 0              # a whole frame is one codeword
     assert decodes(frame) == values_of(sample())
+
+
+def test_known_small_claims():
+    # claim words that fit in 1, 2 and 3 bytes, each frame written out whole
+    z = body_of(encode(iti.Itinerary()))
+    cases = (
+        ((100, 0, 0, 0, 0, 0), b"\x64"),              # tm only: positive fixint
+        ((200, 0, 0, 0, 0, 0), b"\xcc\xc8"),          # uint8
+        ((0, 1, 0, 0, 0, 0), b"\xcd\x01\x00"),        # held: bit 8
+        ((0, 0, 1, 0, 0, 0), b"\xcd\x02\x00"),        # ldir: bit 9
+        ((0, 0, 0, 1, 0, 0), b"\xcd\x04\x00"),        # sides A: bit 10
+        ((0, 0, 0, 2, 0, 0), b"\xcd\x08\x00"),        # sides B: bit 11
+        ((0, 0, 0, 0, 1, 0), b"\xcd\x10\x00"),        # lo 1: bit 12
+        ((0, 0, 0, 0, 16, 0), b"\xce\x00\x01\x00\x00"),  # lo 16: bit 16
+        ((0, 0, 0, 0, 256, 0), b"\xce\x00\x10\x00\x00"),  # lo 256: bit 20
+        ((0, 0, 0, 0, 0, 1), b"\xce\x00\x20\x00\x00"),  # hi 1: bit 21
+        ((0, 0, 0, 0, 0, 256), b"\xce\x20\x00\x00\x00"),  # hi 256: bit 29
+    )
+    for parts, enc in cases:
+        it = make([0] * 12 + list(parts))
+        frame = encode(it)
+        assert frame == seal(z[:CLAIM_AT] + enc), (parts, frame)
+        assert decodes(frame) == values_of(it), parts
 
 
 def test_smallest_encoding_at_every_boundary():
@@ -155,23 +261,79 @@ def test_smallest_encoding_at_every_boundary():
         it.x = v
         frame = encode(it)
         assert frame[X_AT:X_AT + len(enc)] == enc, (v, frame)
-        assert len(frame) == 13 + len(enc) + TAIL, v
+        assert len(frame) == ZERO_LEN - 1 + len(enc), v
         assert decodes(frame)[5] == v, v
+        if v < 0:
+            continue
+        # the same value as the claim word (the last value, before the CRC)
+        it = make([0] * 12 + parts_of(v))
+        frame = encode(it)
+        assert frame[CLAIM_AT:-TAIL] == enc, (v, frame)
+        assert len(frame) == ZERO_LEN - 1 + len(enc), v
+        assert decodes(frame) == values_of(it), v
 
 
 def test_frame_sizes():
-    assert len(encode(iti.Itinerary())) == 17
-    big = make([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 65535, 65535, 255])
-    assert len(encode(big)) == 42 <= iti.MAX_FRAME
+    assert len(encode(iti.Itinerary())) == ZERO_LEN == 18
+    assert len(encode(biggest())) == MAX_LEN == 47
+    assert MAX_LEN <= iti.MAX_FRAME
+    assert len(encode(sample())) == 32
 
 
 def test_extremes_round_trip():
-    for name in FIELDS:
+    for name in ATTRS:
         lo, hi = RANGES[name]
         for v in (lo, hi, lo + 1, hi - 1, (lo + hi) // 2):
             it = iti.Itinerary()
             setattr(it, name, v)
             assert decodes(encode(it)) == values_of(it), (name, v)
+            it = biggest()
+            setattr(it, name, v)
+            assert decodes(encode(it)) == values_of(it), (name, v)
+
+
+def test_each_claim_part_lands_in_its_bits():
+    for k in range(len(PARTS)):
+        hi = RANGES[PARTS[k]][1]
+        for v in (1, hi):
+            parts = [0] * len(PARTS)
+            parts[k] = v
+            it = make([0] * 12 + parts)
+            frame = encode(it)
+            assert frame[CLAIM_AT:-TAIL] == uint_enc(v << SHIFTS[k]), (PARTS[k], v)
+            assert decodes(frame) == values_of(it), (PARTS[k], v)
+            # every other part at its maximum: no part leaks into another
+            parts = [RANGES[p][1] for p in PARTS]
+            parts[k] = 0
+            it = make([0] * 12 + parts)
+            frame = encode(it)
+            assert frame[CLAIM_AT:-TAIL] == uint_enc(CLAIM_MAX ^ (hi << SHIFTS[k])), k
+            assert decodes(frame) == values_of(it), (PARTS[k], v)
+
+
+def test_random_claims_round_trip():
+    rng = Lcg(4711)
+    z = body_of(encode(iti.Itinerary()))
+    buf = bytearray(iti.MAX_FRAME)
+    dst = iti.Itinerary()
+    for trial in range(3000):
+        parts = []
+        for name in PARTS:
+            hi = RANGES[name][1]
+            r = rng.next(10)
+            parts.append(0 if r == 0 else (hi if r == 1 else rng.next(hi + 1)))
+        it = make([0] * 12 + parts)
+        frame = encode(it)
+        assert frame == seal(z[:CLAIM_AT] + uint_enc(claim_of(parts))), (parts, frame)
+        assert decodes(frame) == values_of(it), parts
+        # the same claim behind a sample's values, through one buffer as the
+        # firmware does it
+        s = sample()
+        for name, v in zip(PARTS, parts):
+            setattr(s, name, v)
+        n = iti.encode_into(s, buf)
+        assert n == 27 + len(uint_enc(claim_of(parts))), (n, parts)
+        assert iti.decode_into(buf, n, dst) and values_of(dst) == values_of(s), parts
 
 
 def test_encode_rejects_out_of_range_and_non_ints():
@@ -184,8 +346,27 @@ def test_encode_rejects_out_of_range_and_non_ints():
             assert iti.encode_into(it, buf) == 0, (name, bad)
 
 
+def test_encode_rejects_out_of_range_claim_parts():
+    buf = bytearray(iti.MAX_FRAME)
+    for k in range(len(PARTS)):
+        name = PARTS[k]
+        lo, hi = RANGES[name]
+        # hi + 1 would spill into the next part's bits (or beyond bit 29)
+        for bad in (lo - 1, hi + 1, 2 * hi + 1, -hi, 2 ** 31, 2 ** 40, -2 ** 40):
+            for it in (sample(), iti.Itinerary(), biggest()):
+                setattr(it, name, bad)
+                assert iti.encode_into(it, buf) == 0, (name, bad)
+    # the bounds themselves are sent
+    for name in PARTS:
+        for v in RANGES[name]:
+            it = sample()
+            setattr(it, name, v)
+            assert iti.encode_into(it, buf) > 0, (name, v)
+
+
 def test_encode_rejects_short_buffer():
     assert iti.encode_into(sample(), bytearray(iti.MAX_FRAME - 1)) == 0
+    assert iti.encode_into(biggest(), bytearray(iti.MAX_FRAME - 1)) == 0
 
 
 def test_decode_accepts_buffer_types_and_longer_buffers():
@@ -211,6 +392,84 @@ def test_decode_accepts_non_minimal_ints():
     assert decodes(f)[5] == -1
 
 
+def test_decode_claim_word_bounds():
+    z = body_of(encode(iti.Itinerary()))
+    good = (
+        (b"\x00", 0), (b"\x7f", 127), (b"\xcc\x05", 5), (b"\xcd\x00\x05", 5),
+        (b"\xd0\x05", 5), (b"\xd1\x00\x05", 5), (b"\xd2\x00\x00\x00\x05", 5),
+        (b"\xcd\xff\xff", 65535), (b"\xce\x00\x20\x00\x00", 2 ** 21),
+        (b"\xce\x3f\xff\xff\xff", CLAIM_MAX), (b"\xd2\x3f\xff\xff\xff", CLAIM_MAX),
+    )
+    for enc, w in good:
+        got = decodes(seal(put(z, "claim", enc)))
+        assert got == [0] * 12 + parts_of(w), (enc, got)
+    bad = (
+        b"\xce\x40\x00\x00\x00",          # 2**30: one beyond the 30 bits
+        b"\xce\x7f\xff\xff\xff", b"\xce\x80\x00\x00\x00", b"\xce\xff\xff\xff\xff",
+        b"\xd2\x40\x00\x00\x00", b"\xd2\x7f\xff\xff\xff",
+        b"\xff", b"\xe0",                 # negative fixint -1, -32
+        b"\xd0\xff", b"\xd0\x80",         # int8 -1, -128
+        b"\xd1\xff\xff", b"\xd1\x80\x00",  # int16
+        b"\xd2\xff\xff\xff\xff",          # int32 -1
+        b"\xd2\xc0\x00\x00\x01",          # -(2**30 - 1): a valid coordinate, not a claim
+        b"\xd2\xc0\x00\x00\x00", b"\xd2\x80\x00\x00\x00",
+        b"\xcf\x00\x00\x00\x00\x00\x00\x00\x05",   # uint64
+        b"\xd3\x00\x00\x00\x00\x00\x00\x00\x05",   # int64
+        b"\xc0", b"\xc2", b"\xc3",        # nil, false, true
+        b"\xca\x00\x00\x00\x00", b"\xa1a", b"\x90", b"\x80",
+    )
+    for enc in bad:
+        assert decodes(seal(put(z, "claim", enc))) is None, enc
+    # the same under the sample's values, where the claim sits further on
+    g = body_of(encode(sample()))
+    at = len(g) - 5                        # the sample's claim is a uint32
+    assert g[at] == 0xce
+    assert decodes(seal(g[:at] + b"\xce\x3f\xff\xff\xff")) == values_of(sample())[:12] + parts_of(CLAIM_MAX)
+    for enc in bad:
+        assert decodes(seal(g[:at] + enc)) is None, enc
+
+
+def v2_frame(values):
+    # the VERSION 2 format: fixarray of 14 = version 2, the 12 values, the CRC
+    body = bytearray(b"\x9e\x02")
+    for v in values:
+        if v >= 0:
+            body += uint_enc(v)
+        elif v >= -32:
+            body.append(v & 0xff)
+        elif v >= -128:
+            body += bytes([0xd0, v & 0xff])
+        elif v >= -32768:
+            body += bytes([0xd1, (v >> 8) & 0xff, v & 0xff])
+        else:
+            body += bytes([0xd2, (v >> 24) & 0xff, (v >> 16) & 0xff, (v >> 8) & 0xff, v & 0xff])
+    return seal(body)
+
+
+def test_version_2_frames_are_rejected():
+    s = values_of(sample())[:12]
+    old = v2_frame(s)
+    # what the previous firmware sent for the sample (the old known frame)
+    assert old == bytes([
+        0x9e, 0x02, 0x03, 0xcd, 0x10, 0x92, 0x07, 0x00, 0x01,
+        0xcd, 0x30, 0x39, 0xd1, 0xdd, 0xc3, 0xcd, 0x3e, 0x80, 0xd1, 0xdc, 0xd8,
+        0x0c, 0x0b, 0x03, 0xcd, 0x2b, 0x55]), old
+    for values in (s, [0] * 12, values_of(biggest())[:12]):
+        old = v2_frame(values)
+        assert decodes(old) is None, old
+        assert decodes(bytearray(old)) is None, old
+        # neither with the new version number, nor with a 15 header
+        assert decodes(seal(old[:1] + b"\x03" + old[2:-TAIL])) is None
+        assert decodes(seal(b"\x9f" + old[1:-TAIL])) is None
+        assert decodes(seal(b"\x9f\x03" + old[2:-TAIL])) is None
+        # a new frame with the old header or the old version
+        new = body_of(encode(make(values)))
+        assert decodes(seal(b"\x9e" + new[1:])) is None
+        assert decodes(seal(new[:1] + b"\x02" + new[2:])) is None
+        assert decodes(seal(b"\x9e\x02" + new[2:])) is None
+        assert decodes(seal(new)) is not None
+
+
 def test_decode_rejects_bad_frames():
     good = encode(sample())
     g = body_of(good)
@@ -218,30 +477,39 @@ def test_decode_rejects_bad_frames():
     # malformed bodies, each sealed with a correct CRC: the structure alone
     # must reject them
     bad_bodies = [
-        b"\x9e", g[:-1], g + b"\x00",
-        b"\x9d" + g[1:], b"\x9f" + g[1:] + b"\x00",
-        b"\xdc\x00\x0e" + g[1:],                       # array16
+        b"\x9f", g[:-1], g + b"\x00",
+        b"\x9e" + g[1:], b"\x9d" + g[1:], b"\x90" + g[1:],
+        b"\x9e" + g[1:-5],                               # 14 elements, no claim
+        b"\xdc\x00\x0f" + g[1:],                         # array16 of 15
+        b"\xdc\x00\x10" + g[1:] + b"\x00",               # array16 of 16
+        b"\xdd\x00\x00\x00\x0f" + g[1:],                 # array32
         g[:1] + b"\x01" + g[2:],                         # version 1 ...
-        g[:1] + b"\x03" + g[2:],
+        g[:1] + b"\x02" + g[2:],
+        g[:1] + b"\x04" + g[2:],
         g[:1] + b"\x00" + g[2:],
-        z[:X_AT] + b"\xc0" + z[X_AT + 1:],                # nil
-        z[:X_AT] + b"\xc3" + z[X_AT + 1:],                # true
-        z[:X_AT] + b"\xca\x00\x00\x00\x00" + z[X_AT + 1:],  # float32
-        z[:X_AT] + b"\xa1a" + z[X_AT + 1:],               # str
-        z[:X_AT] + b"\xcf" + b"\x00" * 7 + b"\x05" + z[X_AT + 1:],
-        z[:X_AT] + b"\xd3" + b"\x00" * 7 + b"\x05" + z[X_AT + 1:],
-        z[:X_AT] + b"\xce\x40\x00\x00\x00" + z[X_AT + 1:],  # 2**30
-        z[:X_AT] + b"\xce\xff\xff\xff\xff" + z[X_AT + 1:],
-        z[:X_AT] + b"\xd2\xc0\x00\x00\x00" + z[X_AT + 1:],  # -2**30
-        z[:X_AT] + b"\xd2\x80\x00\x00\x00" + z[X_AT + 1:],
-        z[:X_AT] + b"\xd2\x7f\xff\xff\xff" + z[X_AT + 1:],
-        z[:2] + b"\xcd\x01\x00" + z[3:],                # robot 256
-        z[:2] + b"\xff" + z[3:],                         # robot -1
-        z[:5] + b"\x02" + z[6:],                         # path_type 2
-        z[:6] + b"\x02" + z[7:],                         # direction 2
-        z[:-1] + b"\xcd\x01\x00",                       # state 256
-        z[:-3] + b"\xce\x00\x01\x00\x00" + z[-2:],     # jc 65536
-        z[:-1] + b"\xcd\x00",                            # state cut in two
+        put(z, "x", b"\xc0"),                            # nil
+        put(z, "x", b"\xc3"),                            # true
+        put(z, "x", b"\xca\x00\x00\x00\x00"),            # float32
+        put(z, "x", b"\xa1a"),                           # str
+        put(z, "x", b"\xcf" + b"\x00" * 7 + b"\x05"),
+        put(z, "x", b"\xd3" + b"\x00" * 7 + b"\x05"),
+        put(z, "x", b"\xce\x40\x00\x00\x00"),            # 2**30
+        put(z, "x", b"\xce\xff\xff\xff\xff"),
+        put(z, "x", b"\xd2\xc0\x00\x00\x00"),            # -2**30
+        put(z, "x", b"\xd2\x80\x00\x00\x00"),
+        put(z, "x", b"\xd2\x7f\xff\xff\xff"),
+        put(z, "robot", b"\xcd\x01\x00"),                # robot 256
+        put(z, "robot", b"\xff"),                        # robot -1
+        put(z, "path_type", b"\x02"),                    # path_type 2
+        put(z, "direction", b"\x02"),                    # direction 2
+        put(z, "state", b"\xcd\x01\x00"),                # state 256
+        put(z, "jc", b"\xce\x00\x01\x00\x00"),           # jc 65536
+        put(z, "claim", b"\xce\x40\x00\x00\x00"),        # claim 2**30
+        put(z, "claim", b"\xff"),                        # claim -1
+        z[:-1] + b"\xcd\x00",                            # claim cut in two
+        z[:-1],                                          # claim missing
+        z + b"\x00",                                     # one value too many
+        put(z, "state", b"\xcd\x00")[:-1],               # state cut in two
     ]
     bad = [seal(b) for b in bad_bodies]
     # the CRC element itself
@@ -255,13 +523,14 @@ def test_decode_rejects_bad_frames():
         g + b"\x00" + bytes([c >> 8, c & 0xff]),         # no tag
         g, g + b"\xcd", g + b"\xcd" + bytes([c >> 8]),
         good + b"\x00", good + good,
-        bytes([0x9d]) + g[1:],                           # a version-1 frame
-        b"\x9d" + seal(g)[1:],
+        bytes([0x9e]) + g[1:],                           # a version-2 header
+        b"\x9e" + seal(g)[1:],
+        v2_frame(values_of(sample())[:12]),              # a whole version-2 frame
     ]
-    v1 = bytearray(z)                                    # 13 elements, no CRC
+    v1 = bytearray(z[:-1])                               # 13 elements, no CRC
     v1[0] = 0x9d
     v1[1] = 1
-    bad += [b"", b"\x9e", b"\x9e\xcd\x00\x00", bytes(v1)]
+    bad += [b"", b"\x9f", b"\x9f\xcd\x00\x00", bytes(v1)]
     bad += [good[:n] for n in range(len(good))]
     for frame in bad:
         assert decodes(frame) is None, frame
@@ -277,20 +546,25 @@ def test_decode_rejects_bad_lengths():
         assert not iti.decode_into(buf, n, it), n
     assert not iti.decode_into(frame, len(frame) + 1, it)
     assert not iti.decode_into(b"", 0, it) and not iti.decode_into(b"", 1, it)
-    assert values_of(it) == [0] * 12
+    assert values_of(it) == ZEROS
 
 
 def test_decode_failure_leaves_target_unchanged():
     before = values_of(sample())
-    # last value out of range: every earlier element parsed fine first
-    frame = seal(body_of(encode(iti.Itinerary()))[:-1] + b"\xcd\x01\x00")
+    # last value (the claim) out of range: every earlier element parsed fine first
+    for enc in (b"\xce\x40\x00\x00\x00", b"\xff", b"\xc0"):
+        frame = seal(put(body_of(encode(iti.Itinerary())), "claim", enc))
+        it = sample()
+        assert not iti.decode_into(frame, len(frame), it)
+        assert values_of(it) == before
+    # and a good frame does touch every attribute, the claim parts included
     it = sample()
-    assert not iti.decode_into(frame, len(frame), it)
-    assert values_of(it) == before
+    assert iti.decode_into(encode(biggest()), MAX_LEN, it)
+    assert values_of(it) == values_of(biggest())
 
 
 def check_decoded(it):
-    for name in FIELDS:
+    for name in ATTRS:
         v = getattr(it, name)
         lo, hi = RANGES[name]
         assert type(v) is int and lo <= v <= hi, (name, v)
@@ -319,7 +593,7 @@ def test_fuzz_never_raises():
             n = rng.next(iti.MAX_FRAME + 4)
             for i in range(n):
                 buf[i] = rng.next(256)
-            buf[0] = 0x9e
+            buf[0] = 0x9f
         elif kind == 3:    # a corrupted body under a correct CRC: the parser decides
             body = bytearray(body_of(base))
             flip_distinct(rng, body, len(body), 1 + rng.next(3))
@@ -391,8 +665,7 @@ def _well_formed(buf, n):
 
 
 def test_every_one_and_two_bit_flip_is_rejected():
-    big = make([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 65535, 65535, 255])
-    for it in (iti.Itinerary(), sample(), big):
+    for it in (iti.Itinerary(), sample(), biggest()):
         frame = encode(it)
         for weight in (1, 2):
             acc = flips_accepted(frame, weight)
@@ -402,14 +675,13 @@ def test_every_one_and_two_bit_flip_is_rejected():
 
 
 def test_every_three_bit_flip_is_rejected():
-    # 17 bytes: C(136, 3) = 410040 patterns
+    # 18 bytes: C(144, 3) = 487344 patterns
     acc = flips_accepted(encode(iti.Itinerary()), 3)
     assert acc[0] == 0 and acc[1] > 1000, acc
 
 
 def test_every_truncation_is_rejected():
-    big = make([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 65535, 65535, 255])
-    for it in (iti.Itinerary(), sample(), big):
+    for it in (iti.Itinerary(), sample(), biggest()):
         frame = encode(it)
         buf = bytearray(iti.MAX_FRAME)
         buf[0:len(frame)] = frame
@@ -420,7 +692,7 @@ def test_every_truncation_is_rejected():
             # cut and re-sealed: still not a frame (the values end too early)
             if n > TAIL:
                 assert decodes(seal(frame[:n - TAIL])) is None, n
-        assert values_of(dst) == [0] * 12
+        assert values_of(dst) == ZEROS
 
 
 def round_trip(a, buf, dst):
@@ -437,7 +709,7 @@ def test_zero_allocation():
     import gc
     import micropython
     src = sample()
-    ext = make([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 65535, 65535, 255])
+    ext = biggest()
     dst = iti.Itinerary()
     buf = bytearray(iti.MAX_FRAME)
     n1 = n2 = 0
@@ -465,5 +737,5 @@ def test_zero_allocation():
     assert alloc1 == alloc0, (alloc0, alloc1)
     assert total1 == total0, (total0, total1)
     assert locked_ok
-    assert (n1, n2) == (42, 27)
+    assert (n1, n2) == (47, 32)
     assert values_of(dst) == values_of(src)

@@ -153,7 +153,8 @@ class World:
                 if b.mute:
                     continue
                 for o in self.bodies:
-                    if o is not b and not o.deaf:
+                    # (a radio that is switched off hears nothing)
+                    if o is not b and not o.deaf and self.now >= o.start_ms:
                         o.hal.radio.inbox.append(f)
             b.hal.radio.sent = []
             self._spray(b)
@@ -220,8 +221,9 @@ class World:
         for b in self.bodies:
             j = self.row_of(b)
             log.append((b.fw.cfg.robot, j))
-            if not j or self.now < b.start_ms:
-                continue        # (a firmware not running yet has no direction)
+            if not j or self.now < b.start_ms or b.fw.path_type != 0:
+                continue        # (no way along the row: not running yet, or
+                                # a restart listening before it plans)
             # heading along the row: +1 towards B, -1 towards A
             d = 1 if b.fw.direction == 0 else -1
             if j in seen and seen[j] != d:

@@ -1,0 +1,222 @@
+"""Regression tests for "safe and live under faults": headland coordination
+under radio delay, short radio range, radio loss, GNSS noise, tight garages and
+large fleets. Whole runs on the in-memory bus (inproc, lockstep). Every case
+must be collision-free, crop-safe and complete (all targets sprayed, all
+robots home).
+
+Scenario files are in tests/scenarios/coordination/ (the two user reports are
+copies of /work/shared/scenarios/); the small cases are built from dicts with
+``sim.scenario.from_dict``. A failing case names its run folder: its
+scenario.toml repeats the run with ``ridgelink run FILE --transport inproc``."""
+import math
+import multiprocessing
+import pathlib
+
+import pytest
+from hypothesis import Phase, given, settings, strategies as st
+
+from runs import assert_clean
+from sim.faults.checker import one_line
+from sim.running.launcher import run
+from sim.scenario import ScenarioError, builtin_names, from_dict, load
+from test_faults_runs import track
+
+SCENARIOS = pathlib.Path(__file__).parent / "scenarios" / "coordination"
+PAPER = load("paper")
+# sim/scenario.py rejects garages closer than 2 * radius + 0.1 m ("would touch")
+MIN_GAP = round(2.0 * PAPER.robots.radius + 0.1, 6)
+
+
+# ---------------------------------------------------------------- helpers
+
+def scenario(name, *, robots=None, targets=None, seed=None, **radio):
+    """A built-in or a file of tests/scenarios/coordination, as `ridgelink run
+    NAME --robots --targets --seed --radio-loss/-delay/-range` would load it."""
+    path = name if name in builtin_names() else str(SCENARIOS / name)
+    sc = load(path, robots=robots, targets=targets, seed=seed)
+    for key, value in radio.items():
+        setattr(sc.radio, key, value)
+    return sc
+
+
+def execute(job):
+    """(scenario, out folder) -> summary; picklable, for a pool."""
+    sc, out = job
+    return run(sc, "itinerary", str(out), transport="inproc", picture=False)
+
+
+def describe(s, out=None):
+    """One line of what went wrong in a run."""
+    not_home = [r["id"] for r in s["per_robot"] if r["time_s"] is None]
+    end = "timed out" if s["timed_out"] else "stalled" if s["stalled"] else "ended"
+    line = ("%s; collisions %d, crop damage %d, sprayed %d/%d, not home %s, %s at %.1f s"
+            % (one_line(s["verdict"]), s["collisions"], s["crop_damage"], s["targets_sprayed"],
+               s["targets_total"], not_home, end, s["sim_time_s"]))
+    return line + ("; run in %s" % out if out else "")
+
+
+def check(s, out=None):
+    """Safe and complete (runs.assert_clean), with a readable failure."""
+    try:
+        assert_clean(s)
+    except AssertionError as e:
+        raise AssertionError(describe(s, out)) from e
+
+
+def check_all(jobs, workers=2):
+    """Run {label: (scenario, out)} on both cores; every run must be clean."""
+    labels = list(jobs)
+    with multiprocessing.get_context("fork").Pool(workers) as pool:
+        results = pool.map(execute, [jobs[k] for k in labels], chunksize=1)
+    bad = []
+    for label, s in zip(labels, results):
+        try:
+            check(s, jobs[label][1])
+        except AssertionError as e:
+            bad.append("%s: %s" % (label, e))
+    if bad:
+        pytest.fail("%d of %d runs failed:\n" % (len(bad), len(labels)) + "\n".join(bad))
+
+
+# ---------------------------------------------------------------- 1. radio delay
+
+@pytest.mark.parametrize("seed", [3, 5])
+def test_paper_radio_delay(seed, tmp_path):
+    check(execute((scenario("paper", seed=seed, delay=0.5), tmp_path)), tmp_path)
+
+
+# ---------------------------------------------------------------- 2. radio range
+
+@pytest.mark.parametrize("seed", [1, 3, 4])
+def test_paper_short_radio_range(seed, tmp_path):
+    check(execute((scenario("paper", seed=seed, range=4.0), tmp_path)), tmp_path)
+
+
+# ---------------------------------------------------------------- 3. centred garages, noisy GNSS
+
+def test_centred_garages_noisy_gnss(tmp_path):
+    sc = scenario("centred-garages-noisy.toml")
+    assert sc.gnss.noise == 0.03 and {g[0] for g in sc.robots.garage} == {-2.5}
+    check(execute((sc, tmp_path)), tmp_path)
+
+
+# ---------------------------------------------------------------- 4. diagonal field, 5 robots
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5])
+def test_diagonal_no_loss(seed, tmp_path):
+    check(execute((scenario("diagonal-5-robots.toml", seed=seed, loss=0.0), tmp_path)),
+          tmp_path)
+
+
+@pytest.mark.parametrize("seed", [5, 2, 3])
+def test_diagonal_own_loss(seed, tmp_path):
+    sc = scenario("diagonal-5-robots.toml", seed=seed)
+    assert sc.radio.loss == 0.2
+    check(execute((sc, tmp_path)), tmp_path)
+
+
+# ---------------------------------------------------------------- 5. parking beside a parked neighbour
+
+def tight_garages(layout, robots, rows, spacing):
+    """Garage slots MIN_GAP apart: a column 2.5 m before the A ends centred on
+    the field ("column"), or the paper's column going on below row 1 ("tail")."""
+    if layout == "tail":
+        return [[-2.5, 0.0], [-2.5, -MIN_GAP]]     # the loader extends the step
+    mid = (rows - 1) * spacing / 2.0
+    return [[-2.5, round(mid + MIN_GAP * (k - (robots - 1) / 2.0), 6)] for k in range(robots)]
+
+
+def test_loader_minimum_garage_gap():
+    """Case 5 is at the limit: any closer and the loader refuses the garages."""
+    d = {"robots": {"count": 2, "garage": [[-2.5, 0.0], [-2.5, -MIN_GAP]]}}
+    assert from_dict(d).robots.garage[1] == (-2.5, -MIN_GAP)
+    d["robots"]["garage"][1][1] += 0.001
+    with pytest.raises(ScenarioError, match="would touch"):
+        from_dict(d)
+
+
+@pytest.mark.parametrize("layout", ["column", "tail"])
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_parking_beside_a_parked_neighbour(layout, seed, tmp_path):
+    sc = from_dict({
+        "name": "tight-garages-%s" % layout,
+        "field": {"a1": [0.0, 0.0], "b1": [10.0, 0.0], "spacing": 1.0, "rows": 6},
+        "robots": {"count": 4, "garage": tight_garages(layout, 4, 6, 1.0)},
+        "targets": {"count": 12, "seed": seed, "assignment": "random"},
+    })
+    gaps = [math.dist(a, b) for a, b in zip(sc.robots.garage, sc.robots.garage[1:])]
+    assert gaps == pytest.approx([MIN_GAP] * 3)
+    s = execute((sc, tmp_path))
+    check(s, tmp_path)
+    # home means in the slot, not stopped a safe distance short of it
+    for i, g in enumerate(sc.robots.garage):
+        x, y, _ = track(tmp_path, i)[max(track(tmp_path, i))]
+        assert math.dist((x / 1000.0, y / 1000.0), g) <= 0.1, (i, g, x, y)
+
+
+# ---------------------------------------------------------------- 6. larger fleets
+
+@pytest.mark.slow
+@pytest.mark.parametrize("targets", [15, 25, 35, 45])
+def test_eight_robots_on_the_paper_field(targets, tmp_path):
+    check_all({"seed %d" % seed: (scenario("paper", robots=8, targets=targets, seed=seed),
+                                  tmp_path / ("seed%d" % seed))
+               for seed in range(1, 11)})
+
+
+@pytest.mark.slow
+def test_sixteen_robots_on_forty_rows(tmp_path):
+    sc = scenario("paper-40-rows-16-robots.toml")
+    assert (sc.robots.count, sc.field.rows, len(sc.targets.points)) == (16, 40, 80)
+    assert (sc.field.length, sc.field.spacing) == (PAPER.field.length, PAPER.field.spacing)
+    check(execute((sc, tmp_path)), tmp_path)
+
+
+# ---------------------------------------------------------------- 7. more than 16 peers
+
+@pytest.mark.slow
+def test_thirty_two_robots_on_sixty_four_rows(tmp_path):
+    sc = scenario("paper-64-rows-32-robots.toml")
+    assert (sc.robots.count, sc.field.rows) == (32, 64)
+    check(execute((sc, tmp_path)), tmp_path)
+
+
+# ---------------------------------------------------------------- 8. property
+
+@st.composite
+def small_scenarios(draw):
+    """A small field, 2-4 robots, automatic garages or a column beside the A
+    ends at least MIN_GAP apart, 5-15 random targets, radio delay and loss,
+    GNSS noise: a TOML-shaped dict for from_dict (printed when it fails)."""
+    rows = draw(st.integers(3, 6))
+    length = draw(st.integers(60, 120)) / 10.0          # 6-12 m
+    spacing = draw(st.integers(90, 150)) / 100.0        # 0.9-1.5 m
+    robots = draw(st.integers(2, 4))
+    d = {
+        "name": "coordination-property",
+        "field": {"a1": [0.0, 0.0], "b1": [length, 0.0], "spacing": spacing, "rows": rows},
+        "robots": {"count": robots},
+        "targets": {"count": draw(st.integers(5, 15)), "seed": draw(st.integers(0, 9999)),
+                    "assignment": "random"},
+        # a live run of this size ends in a few hundred seconds
+        "timing": {"max_time": 900.0},
+        "radio": {"delay": draw(st.integers(0, 50)) / 100.0,
+                  "loss": draw(st.integers(0, 30)) / 100.0},
+        "gnss": {"noise": draw(st.integers(0, 30)) / 1000.0},
+    }
+    if draw(st.sampled_from(["automatic", "column"])) == "column":
+        gap = draw(st.integers(round(MIN_GAP * 100), 120)) / 100.0
+        x = -draw(st.integers(25, 35)) / 10.0
+        mid = round((rows - 1) * spacing / 2.0, 3)
+        d["robots"]["garage"] = [[x, round(mid + gap * (k - (robots - 1) / 2.0), 6)]
+                                 for k in range(robots)]
+    return d
+
+
+@pytest.mark.slow
+@settings(max_examples=60, deadline=None, derandomize=True, database=None,
+          phases=(Phase.explicit, Phase.generate))   # no shrinking: each example is a run
+@given(d=small_scenarios())
+def test_small_fields_are_safe_and_live(d, tmp_path_factory):
+    out = tmp_path_factory.mktemp("prop")
+    check(execute((from_dict(d), out)), out)
