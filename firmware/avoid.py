@@ -61,6 +61,8 @@ def row_conflict(fw):
 
 
 def _row_peer(fw, i):
+    if fw.peers.away(i, fw.now):
+        return NONE
     p = fw.peers.its[i]
     if p.jc != fw.want_row or p.state == DONE:
         return NONE
@@ -114,6 +116,8 @@ def blocked(fw):
     since (its speed times the frame's age)."""
     peers = fw.peers
     for i in range(peers.n):
+        if peers.away(i, fw.now):
+            continue
         if _in_way(fw, i) if _rel(fw, i) else False:
             return _block(fw, i)
         if _moved(fw, i) and _in_way(fw, i):
@@ -183,6 +187,8 @@ def mutual(fw, i):
     """Am I in the way of peer i too (ahead of it, in its corridor, within the
     safe distance, as it drives towards the point it announces)? Two robots
     that block each other wait for ever unless one of them backs off."""
+    if fw.peers.away(i, fw.now):
+        return False
     if not _peer_dir(fw, i):
         return False
     # a robot following me (same way, within 60 degrees) is not helped by
@@ -237,6 +243,8 @@ def detour_level(fw):
 
 def _detour_need(fw, i):
     # 1 + the lane level of peer i if it is in my way, else 0
+    if fw.peers.away(i, fw.now):
+        return 0
     if not _rel(fw, i):
         return 0
     if fw.along <= -fw.corridor or fw.along >= fw.detour_distance:

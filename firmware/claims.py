@@ -172,6 +172,8 @@ def free(fw):
 
 
 def _contests(fw, i):
+    if fw.peers.away(i, fw.now):
+        return False
     it = fw.peers.its[i]
     if it.state == DONE or not it.sides:
         return False
@@ -293,6 +295,8 @@ def ahead_in_row(fw):
 
 def _ahead_in(fw, i, tr):
     p = fw.peers
+    if p.away(i, fw.now):
+        return False
     d = p.t[i] - tr
     if d >= fw.plm.spacing >> 1 or d <= -(fw.plm.spacing >> 1) or p.its[i].state == DONE:
         return False

@@ -16,12 +16,20 @@ arrived, from the GNSS time it carries), so that `info_age` tells how old
 what I know of a peer is: the firmware grows a peer's possible position by
 its speed times that age.
 
+With a limited radio range (`range_mm`), silence means two different
+things: a peer that falls silent well within range may have died there and
+keeps its place and claims, as any silent peer; one that was last heard at
+the edge of the range has driven out of it (`away`) and is ignored until it
+is heard again. (A robot that dies exactly at the edge of another's range is
+then not avoided by that one: the price of a short radio.)
+
 Frames of a peer that are not newer than its last one (duplicates, reordered
 frames) are dropped, unless the peer has been silent for longer than
 `timeout`: a robot that reboots counts its seq from 1 again, and without this
 its new frames would look old for up to 32768 frames (an hour at 10 Hz)
 while its stale claim stood.
 """
+from firmware.fixed import hypot
 from firmware.itinerary import Itinerary
 
 
@@ -35,9 +43,12 @@ def age(now, then):
 
 
 class PeerTable:
-    def __init__(self, size, timeout=None):
+    def __init__(self, size, timeout=None, range_mm=0, edge_mm=0):
         self.size = size
         self.timeout = timeout                       # ms; None: seq order only
+        self.range = range_mm                        # the radio's range (0: unlimited)
+        self.edge = edge_mm
+        self.far = [0] * size                        # my distance to it when last heard (mm)
         self.n = 0                                   # slots in use (0..n-1)
         self.its = [Itinerary() for _ in range(size)]
         self.heard = [0] * size                      # ms of the last frame
@@ -74,6 +85,7 @@ class PeerTable:
         self.lag[i] = lag
         self.s[i] = plm.s_of(it.x, it.y)
         self.t[i] = plm.t_of(it.x, it.y)
+        self.far[i] = hypot(self.s[i] - self.ms, self.t[i] - self.mt)
         self.ts[i] = plm.s_of(it.tx, it.ty)
         self.tt[i] = plm.t_of(it.tx, it.ty)
         return True
@@ -108,6 +120,14 @@ class PeerTable:
     def _restarted(self, i, now):
         # silent for longer than the timeout: a new stream (a reboot) may begin
         return self.timeout is not None and age(now, self.heard[i]) > self.timeout
+
+    def away(self, i, now):
+        """Peer i fell silent at the edge of my radio's range: it has driven
+        out of range (alive: its last position and claim are not kept). A
+        peer that falls silent well within range keeps both: it may be dead
+        there, or cut off."""
+        return (self.range > 0 and self.far[i] >= self.range - self.edge
+                and age(now, self.heard[i]) > self.timeout)
 
     def silent(self, i, now, timeout):
         return age(now, self.heard[i]) > timeout

@@ -104,7 +104,7 @@ class Config:
                  lane_offset=None, detour_step=None, detour_distance=None,
                  fix_timeout_ms=None, arrive_mm=20, max_peers=16,
                  first_direction=None, max_delay_ms=1000, settle_ms=None,
-                 lane_claims=True):
+                 lane_claims=True, radio_range_mm=0):
         self.robot = robot
         self.priority = priority
         self.plm = plm
@@ -136,6 +136,10 @@ class Config:
         # paper's types 3 and 4 where robots meet in a lane; for tests of
         # those and for comparison)
         self.lane_claims = lane_claims
+        # The range the radio is built for (0: every robot on the field is
+        # in range). A peer that falls silent at the edge of it has driven
+        # out of range: it is not kept (firmware/peers.py).
+        self.radio_range_mm = radio_range_mm
         # The first row is entered from the garage's side of the field.
         if first_direction is None:
             gs = plm.s_of(garage[0], garage[1])
@@ -191,7 +195,10 @@ class Firmware:
         self.frame = c.frame
         self.counters = Counters()
         self.reader = NmeaReader()
-        self.peers = PeerTable(c.max_peers, c.peer_timeout_ms)
+        # a peer last heard this near the edge of the radio's range, and
+        # silent since, has left it: a second of driving, plus GNSS noise
+        self.peers = PeerTable(c.max_peers, c.peer_timeout_ms, c.radio_range_mm,
+                               c.speed + c.radius)
         self.me = Itinerary()
         self.me.robot = c.robot
         self.me.priority = c.priority
@@ -482,7 +489,7 @@ class Firmware:
         p = self.peers
         for i in range(p.n):
             it = p.its[i]
-            if it.jc == j and it.state != DONE:
+            if it.jc == j and it.state != DONE and not p.away(i, self.now):
                 if it.path_type == WORKING:
                     return it.direction
                 return A_TO_B if 2 * p.s[i] < self.plm.length else B_TO_A
@@ -824,11 +831,44 @@ class Firmware:
             self._detour()
         self._aim()
         code = avoid.blocked(self)
+        if code == avoid.HEAD_ON and avoid.outranks(self, self.block_i) and self._turn_back():
+            self._aim()
+            code = avoid.blocked(self)
         if code:
             self.stop_code_next = code
             self._back_off()
             return False
         self.backing = False
+        return True
+
+    def _turn_back(self):
+        # Head-on in my row with a robot that has right of way (we entered
+        # from opposite ends without hearing each other: lost frames, a
+        # short radio): I give the row up for now, as type 1a would have
+        # had me do, and leave it by the end I came in by, along its line.
+        # Its targets I have not sprayed go to the end of my plan.
+        j = self.wr[self.wi]
+        kc = self._k_of(j)
+        if self.path_type != WORKING or kc < 0 or self.paths[kc].row != j:
+            return False
+        left = []
+        for i in range(self.wi, len(self.wk)):
+            if self.wk[i] == WP_SPRAY and self.wr[i] == j and self.wx[i] >= 0:
+                left.append(self.cfg.targets[self.wx[i]])
+        back = B_TO_A if self.wd[self.wi] == A_TO_B else A_TO_B
+        s_end = 0 if back == B_TO_A else self.plm.length
+        lead = [(s_end, self.t, WP_EXIT, j),
+                (lane_s(self.plm, SIDE_A if back == B_TO_A else SIDE_B, self.cfg.lane_offset),
+                 self.t, WP_OUT, j)]
+        self.paths[kc].targets = [(int(p[0]), int(p[1])) for p in left]
+        self.paths = defer_row(self.paths, kc)
+        if not left:
+            self.paths.pop()            # (nothing left there)
+        self.k = kc
+        self.counters.replans += 1
+        self._build_route(lead[-1][0], lead[-1][1], lead, back, [])
+        self._goal()
+        self._claim()
         return True
 
     def _back_off(self):

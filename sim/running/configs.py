@@ -35,5 +35,7 @@ def robot_configs(sc, method):
             "spray_ms": _mm(tm.spray),
             "tick_ms": _mm(tm.tick),
             "peer_timeout_ms": max(1000, 10 * _mm(tm.tick)),
+            # the range the radio is built for (0: the field is in range)
+            "radio_range_mm": _mm(sc.radio.range),
         })
     return out
