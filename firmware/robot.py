@@ -505,8 +505,12 @@ class Firmware:
         self.paths = defer_row(self.paths, k)
         self.k = k
         self.counters.replans += 1
-        # Still in my row: out by the end I was heading for (never turning
-        # back in a row, where a robot may follow me), then the new plan.
+        self._rebuild()
+
+    def _rebuild(self):
+        # The route for the new plan from here. Still in my row: out by the
+        # end I was heading for (never turning back in a row, where a robot
+        # may follow me), then the new plan.
         lead = []
         i = self.wi
         while i < len(self.wk) and (self.wk[i] == WP_EXIT or self.wk[i] == WP_OUT):
@@ -787,16 +791,30 @@ class Firmware:
         if not code:
             return True
         self.stop_code_next = code
-        if self._k_of(self.want_row) >= len(self.paths) - 1:
-            return False
         if code == avoid.C1A:
             self.counters.defer_1a += 1
         else:
             self.counters.defer_1b += 1
+        if self._k_of(self.want_row) >= len(self.paths) - 1:
+            # My last row: no later row to put it behind. I work it the way
+            # the other robot does, from the end it starts at (behind it, as
+            # type 2): never a wait for a row, which could be mutual.
+            self._flip_last()
+            return False
         self._defer(self.want_row)      # (the new next row: checked next tick)
         self._goal()
         self._claim()
         return False
+
+    def _flip_last(self):
+        self.k = len(self.paths) - 1    # (the rows before it are done)
+        lp = self.paths[self.k]
+        lp.direction = 1 - lp.direction
+        lp.targets.reverse()            # (ordered along the old direction)
+        self.counters.replans += 1
+        self._rebuild()
+        self._goal()
+        self._claim()
 
     def _to_gate(self):
         # Drive no further than the gate: True when there (stop).

@@ -352,7 +352,8 @@ def test_encode_rejects_out_of_range_claim_parts():
         name = PARTS[k]
         lo, hi = RANGES[name]
         # hi + 1 would spill into the next part's bits (or beyond bit 29)
-        for bad in (lo - 1, hi + 1, 2 * hi + 1, -hi, 2 ** 31, 2 ** 40, -2 ** 40):
+        for bad in (lo - 1, hi + 1, 2 * hi + 1, -hi, 2 ** 31, 2 ** 40, -2 ** 40,
+                    1.0, None, True, "1"):
             for it in (sample(), iti.Itinerary(), biggest()):
                 setattr(it, name, bad)
                 assert iti.encode_into(it, buf) == 0, (name, bad)

@@ -1,0 +1,186 @@
+# Lane claims (firmware/claims.py), the peer table beyond its size and for
+# short radios (firmware/peers.py), and the behaviours they make: robots
+# leave sidings one claim at a time, never meet head-on in a lane, follow
+# each other round a corner, swap last rows without waiting for each other,
+# and park beside a parked neighbour. Runs under CPython and MicroPython.
+from firmware import claims
+from firmware.itinerary import Itinerary
+from firmware.peers import PeerTable
+from world import World, paper_map
+
+RADIUS = 300
+A_GARAGE = -2500
+B_GARAGE = 18500
+
+
+def y(j):
+    return -9000 + (j - 1) * 1000
+
+
+def claim(sides, lo, hi, ldir=0, held=0):
+    it = Itinerary()
+    it.sides = sides
+    it.lo = lo
+    it.hi = hi
+    it.ldir = ldir
+    it.held = held
+    return it
+
+
+def clean(w, max_s=500):
+    assert w.run(max_s), "not every robot got home"
+    assert w.min_dist >= 2 * RADIUS, "robots came %d mm close" % w.min_dist
+    assert w.opposite_in_row == 0
+    for b in w.bodies:
+        assert b.fw.counters.sprayed == len(b.fw.cfg.targets)
+    return w
+
+
+# -- cells and overlap ---------------------------------------------------------
+
+def test_cells():
+    plm = paper_map()                       # rows 1 m apart, row j at t = (j-1) m
+    assert claims.cell_lo(plm, plm.row_t(5)) == 5 and claims.cell_hi(plm, plm.row_t(5)) == 5
+    assert claims.cell_lo(plm, 4500) == 5 and claims.cell_hi(plm, 4500) == 6
+    assert claims.cell_lo(plm, -3000) == 0          # garages beyond row 1: cell 0
+    assert claims.cell_hi(plm, 10 ** 8) == 511      # and never beyond the frame's range
+    assert claims.cell_t(plm, 1) == 0 and claims.cell_t(plm, 0) == -1000
+
+
+def test_overlap_on_one_side():
+    plm = paper_map()
+    sep = 700
+    assert claims.overlap(plm, claim(1, 3, 4), claim(1, 4, 6), sep)
+    # next cells are a row spacing (1 m) apart: more than a corridor
+    assert not claims.overlap(plm, claim(1, 3, 4), claim(1, 5, 6), sep)
+    # the same cells on the other side of the field
+    assert not claims.overlap(plm, claim(1, 3, 4), claim(2, 3, 4), sep)
+    assert not claims.overlap(plm, claim(1, 3, 4), claim(0, 3, 4), sep)   # no claim
+
+
+def test_crossing_claims_run_to_their_corner():
+    plm = paper_map()                       # 19 rows: the top corner is cell 20
+    sep = 700
+    top = claim(3, 8, 17, ldir=0)           # A from cell 8 up, B from 17 up, to cell 20
+    assert claims.overlap(plm, top, claim(1, 12, 12), sep)      # A 8..20
+    assert not claims.overlap(plm, top, claim(1, 2, 6), sep)
+    assert claims.overlap(plm, top, claim(2, 18, 18), sep)      # B 17..20
+    assert not claims.overlap(plm, top, claim(2, 10, 15), sep)
+    bottom = claim(3, 5, 9, ldir=1)         # A from 5 down, B from 9 down, to cell 0
+    assert claims.overlap(plm, bottom, claim(2, 7, 8), sep)
+    assert not claims.overlap(plm, bottom, claim(1, 7, 8), sep)
+    # two crossings round the same corner share it; round opposite ones not
+    assert claims.overlap(plm, top, claim(3, 19, 19, ldir=0), sep)
+    assert not claims.overlap(plm, top, claim(3, 2, 2, ldir=1), sep)
+
+
+# -- the peer table --------------------------------------------------------------
+
+def _peer(robot, x, seq=1):
+    it = Itinerary()
+    it.robot = robot
+    it.seq = seq
+    it.x = x
+    it.y = y(1)
+    it.tx = x
+    it.ty = y(1)
+    return it
+
+
+def test_a_full_table_keeps_the_nearest():
+    plm = paper_map()
+    t = PeerTable(3, 1000)
+    t.ms = 0
+    t.mt = 0
+    for r, x in ((1, 9000), (2, 3000), (3, 6000)):
+        assert t.update(_peer(r, x), 0, plm)
+    assert t.update(_peer(4, 1000), 100, plm)        # nearer than 9 m: evicts robot 1
+    assert t.evicted == 1 and t.find(1) < 0 and t.find(4) >= 0
+    assert not t.update(_peer(5, 12000), 200, plm)   # farther than all: dropped
+    assert t.dropped == 1 and t.find(5) < 0
+    assert sorted(t.its[i].robot for i in range(t.n)) == [2, 3, 4]
+    # once I have moved, the farthest is another one
+    t.ms = 12000
+    assert t.update(_peer(5, 12000), 300, plm) and t.find(4) < 0
+
+
+def test_silent_at_the_edge_of_range_has_left():
+    plm = paper_map()
+    t = PeerTable(4, 1000, 4000, 800)
+    t.ms = 0
+    t.mt = 0
+    t.update(_peer(1, 3800), 0, plm)        # heard at 3.8 m: the edge of 4 m
+    t.update(_peer(2, 1500), 0, plm)        # heard at 1.5 m
+    assert not t.away(t.find(1), 900)       # not silent yet
+    assert t.away(t.find(1), 1100) and not t.away(t.find(2), 1100)
+    t.update(_peer(1, 3000, seq=2), 1200, plm)
+    assert not t.away(t.find(1), 1300)      # heard again
+    unlimited = PeerTable(4, 1000)          # no range given: nobody has left
+    unlimited.ms = unlimited.mt = 0
+    unlimited.update(_peer(1, 3800), 0, plm)
+    assert not unlimited.away(0, 99000)
+
+
+# -- behaviour -----------------------------------------------------------------------
+
+def test_opposite_robots_never_meet_in_a_lane():
+    # Figure 2E: both start on the A side, one goes up the lane, the other
+    # down. With lane claims, one waits in its garage until the other's way
+    # is clear: no type-4 detour needed, and they stay a lane apart.
+    w = World()
+    up = w.add(0, 0, [(4000, y(12))], (A_GARAGE, y(2)))
+    down = w.add(1, 1, [(10000, y(2))], (A_GARAGE, y(12)))
+    clean(w)
+    assert up.fw.counters.detour_4 == 0 and down.fw.counters.detour_4 == 0
+    assert w.min_dist > 1000
+    # `down` (no right of way) left its garage once `up` was past it
+    assert left(w, down) > left(w, up) + 5000
+
+
+def left(w, b):
+    # ms at which body b first moved out of its garage
+    gx, gy = b.fw.cfg.garage
+    for k, p in enumerate(b.path):
+        if abs(p[0] - gx) + abs(p[1] - gy) > 100:
+            return k * w.tick_ms
+    return None
+
+
+def test_same_way_robots_follow_each_other():
+    # Figure 2D: both go up the A lane; the second follows the first
+    # instead of waiting for its claim to be released
+    w = World()
+    a = w.add(0, 0, [(6000, y(14))], (A_GARAGE, y(3)))
+    b = w.add(1, 1, [(8000, y(12))], (A_GARAGE, y(1)))
+    clean(w)
+    # robot b left its garage within the settle time plus a few ticks
+    assert left(w, b) <= b.fw.cfg.settle_ms + 1000
+
+
+def test_last_rows_swapped_do_not_wait_for_each_other():
+    # X works row 5 then, last, row 6; Y works row 6 then, last, row 5,
+    # both from the A side: at the B end each wants the row the other is
+    # in, the other way. Neither can defer a last row: each works it the
+    # way the other does, following it, instead of waiting for ever.
+    w = World()
+    x = w.add(0, 0, [(9000, y(5)), (9000, y(6))], (A_GARAGE, y(5)), first_direction=0)
+    yy = w.add(1, 1, [(9000, y(6)), (9000, y(5))], (A_GARAGE, y(7)), first_direction=0)
+    # Y's plan is rows 5, 6 (ascending): make it 6 then 5
+    from firmware.plan import defer_row
+    yy.fw.paths = defer_row(yy.fw.paths, 0)
+    yy.fw._build_route(yy.fw.gs, yy.fw.gt)
+    clean(w, 600)
+    assert x.fw.counters.replans + yy.fw.counters.replans >= 1
+    assert x.fw.counters.sprayed == 2 and yy.fw.counters.sprayed == 2
+
+
+def test_parking_beside_a_parked_neighbour():
+    # garages 0.7 m apart (the closest a scenario accepts): the second robot
+    # home parks exactly in its slot beside the first
+    w = World()
+    a = w.add(0, 0, [(3000, y(9))], (A_GARAGE, y(9)))
+    b = w.add(1, 1, [(9000, y(11))], (A_GARAGE, y(9) + 700))
+    clean(w)
+    for body in (a, b):
+        gx, gy = body.fw.cfg.garage
+        assert abs(body.x - gx) <= 30 and abs(body.y - gy) <= 30
