@@ -64,15 +64,33 @@ def _row_peer(fw, i):
     if fw.peers.away(i, fw.now):
         return NONE
     p = fw.peers.its[i]
-    if p.jc != fw.want_row or p.state == DONE:
+    if p.state == DONE:
         return NONE
-    if p.path_type == WORKING:
-        if p.direction == fw.want_dir:
-            return NONE
-        fw.conflict_peer = p.robot
-        return C1A
-    if _peer_entry_dir(fw, i) == fw.want_dir:
-        return NONE
+    if p.jc == fw.want_row:
+        if p.path_type == WORKING:
+            if p.direction == fw.want_dir:
+                return NONE
+            fw.conflict_peer = p.robot
+            return C1A
+        if _peer_entry_dir(fw, i) != fw.want_dir:
+            return _type_1b(fw, i)
+    # a peer still in its row with a claim that ends in the row I want
+    if (p.into and p.sides and dest_row(fw.plm, p) == fw.want_row
+            and (A_TO_B if p.dside == 0 else B_TO_A) != fw.want_dir):
+        return _type_1b(fw, i)
+    return NONE
+
+
+def dest_row(plm, it):
+    """The row the lane claim in itinerary `it` ends in (it.into is set):
+    the cell at the end of its way, on the side it ends on."""
+    if it.sides != 3:
+        return it.hi if it.ldir == 0 else it.lo
+    return it.lo if it.dside == 0 else it.hi
+
+
+def _type_1b(fw, i):
+    p = fw.peers.its[i]
     # Type 1b by priority, as the paper, between robots that are only
     # heading for the row; a lane claim in use (held) beats one that is not.
     if not fw.peers.silent(i, fw.now, fw.cfg.peer_timeout_ms):

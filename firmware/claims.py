@@ -30,7 +30,7 @@ from firmware.itinerary import DONE
 from firmware.fixed import hypot
 from firmware.plan import WP_ENTRY, WP_GARAGE, side_of, lane_s
 
-_MAX_CELL = 511
+_MAX_CELL = 255
 
 
 def cell_lo(plm, t):
@@ -106,12 +106,16 @@ def way(fw, i):
         if k == WP_ENTRY:
             _set(fw)
             fw.way_mm = _w[6]
+            fw.me.into = 1
+            fw.me.dside = side_of(fw.plm, fw.ws[i])
             return fw.wr[i]
         if k == WP_GARAGE:
             break
         i += 1
     _set(fw)
     fw.way_mm = _w[6]
+    fw.me.into = 0
+    fw.me.dside = side_of(fw.plm, fw.gs)
     return 0
 
 

@@ -17,8 +17,10 @@ frame stays a fixarray (at most 15 elements) and short:
     bit  8       held: the lane claim is in use (else only posted)
     bit  9       ldir: the claim's way along the lane (0 = to higher cells)
     bits 10..11  sides: headland sides claimed (1 = A, 2 = B; 0 = no claim)
-    bits 12..20  lo: first lane cell claimed (0..511)
-    bits 21..29  hi: last lane cell claimed
+    bits 12..19  lo: first lane cell claimed (0..255)
+    bits 20..27  hi: last lane cell claimed
+    bit  28      into: the way ends in a row (its entry), not at a garage
+    bit  29      dside: the side the way ends on (0 = A, 1 = B)
 
 Each of the first 14 ints uses the smallest msgpack encoding, chosen exactly
 as msgpack-python's packer does (positive fixint, negative fixint, uint8/16/32
@@ -134,6 +136,8 @@ class Itinerary:
         self.sides = 0    # lane claim: 1 = side A, 2 = side B, 3 = both, 0 = none
         self.lo = 0       # lane cells claimed, lo..hi (firmware/claims.py)
         self.hi = 0
+        self.into = 0     # 1: the claimed way ends at a row entry
+        self.dside = 0    # the side it ends on (0 A, 1 B)
 
     def copy_from(self, other):
         self.robot = other.robot
@@ -154,6 +158,8 @@ class Itinerary:
         self.sides = other.sides
         self.lo = other.lo
         self.hi = other.hi
+        self.into = other.into
+        self.dside = other.dside
 
 
 def _load(it):
@@ -180,18 +186,21 @@ def _pack(it):
     lo = it.lo
     hi = it.hi
     sd = it.sides
-    hd = it.held
-    ld = it.ldir
-    if not (_int(tm) and _int(lo) and _int(hi) and _int(sd) and _int(hd) and _int(ld)):
+    if not (_int(tm) and _int(lo) and _int(hi) and _int(sd) and _bit(it.held)
+            and _bit(it.ldir) and _bit(it.into) and _bit(it.dside)):
         return -1
-    if not (0 <= tm <= 255 and 0 <= lo <= 511 and 0 <= hi <= 511
-            and 0 <= sd <= 3 and 0 <= hd <= 1 and 0 <= ld <= 1):
+    if not (0 <= tm <= 255 and 0 <= lo <= 255 and 0 <= hi <= 255 and 0 <= sd <= 3):
         return -1
-    return tm | (hd << 8) | (ld << 9) | (sd << 10) | (lo << 12) | (hi << 21)
+    return (tm | (sd << 10) | (lo << 12) | (hi << 20)
+            | (it.held << 8) | (it.ldir << 9) | (it.into << 28) | (it.dside << 29))
 
 
 def _int(v):
     return type(v) is int
+
+
+def _bit(v):
+    return type(v) is int and (v == 0 or v == 1)
 
 
 def _store(it):
@@ -213,8 +222,10 @@ def _store(it):
     it.held = (w >> 8) & 1
     it.ldir = (w >> 9) & 1
     it.sides = (w >> 10) & 3
-    it.lo = (w >> 12) & 511
-    it.hi = (w >> 21) & 511
+    it.lo = (w >> 12) & 255
+    it.hi = (w >> 20) & 255
+    it.into = (w >> 28) & 1
+    it.dside = (w >> 29) & 1
 
 
 def _valid(k):

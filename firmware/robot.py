@@ -842,7 +842,11 @@ class Firmware:
                 self._goal()
                 self._claim()
             elif code:
-                return self._hold(code)
+                # my last row, found worked the other way only now (a claim
+                # I did not hear): join it the same way, as at a gate; a
+                # wait here could be one the robot in the row waits on too
+                self.stop_code_next = code
+                self._flip_last()
             elif self.hold:
                 self.hold = False
         if k == WP_LANE and not self.hold:

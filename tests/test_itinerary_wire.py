@@ -24,8 +24,8 @@ CLAIM_MAX = 2 ** 30 - 1
 RANGES = ((0, 255), (0, 65535), (0, 255), (0, 1), (0, 1),
           (-XY, XY), (-XY, XY), (-XY, XY), (-XY, XY),
           (0, 65535), (0, 65535), (0, 255), (0, CLAIM_MAX))
-# tm, held, ldir, sides, lo, hi
-PART_RANGES = ((0, 255), (0, 1), (0, 1), (0, 3), (0, 511), (0, 511))
+# tm, held, ldir, sides, lo, hi, into, dside
+PART_RANGES = ((0, 255), (0, 1), (0, 1), (0, 3), (0, 255), (0, 255), (0, 1), (0, 1))
 ZEROS = [0] * (12 + len(PARTS))
 
 parts_st = st.tuples(*(st.integers(lo, hi) for lo, hi in PART_RANGES)).map(list)
@@ -151,7 +151,7 @@ def test_claim_parts_round_trip(values, parts):
     # the parts back
     it = make(values[:12] + parts)
     word = (parts[0] | parts[1] << 8 | parts[2] << 9 | parts[3] << 10
-            | parts[4] << 12 | parts[5] << 21)
+            | parts[4] << 12 | parts[5] << 20 | parts[6] << 28 | parts[7] << 29)
     assert 0 <= word <= CLAIM_MAX
     buf = bytearray(iti.MAX_FRAME)
     n = iti.encode_into(it, buf)
@@ -161,20 +161,22 @@ def test_claim_parts_round_trip(values, parts):
     dst = iti.Itinerary()
     assert iti.decode_into(frame, n, dst)
     assert values_of(dst) == values[:12] + parts
-    assert [dst.tm, dst.held, dst.ldir, dst.sides, dst.lo, dst.hi] == parts
+    assert [dst.tm, dst.held, dst.ldir, dst.sides, dst.lo, dst.hi, dst.into, dst.dside] == parts
 
 
 @settings(max_examples=1000, deadline=None)
 @given(values_st, st.integers(0, len(PARTS) - 1), st.one_of(
     st.integers(max_value=-1), st.integers(min_value=512), st.integers(256, 511),
-    st.integers(2, 255), st.integers(4, 7)))
+    st.integers(2, 255), st.integers(4, 7), st.integers(0, 3), st.booleans(),
+    st.floats(allow_nan=False), st.none(), st.text(max_size=2)))
 def test_out_of_range_claim_part_is_not_sent(values, k, bad):
     lo, hi = PART_RANGES[k]
     it = to_it(values)
     setattr(it, PARTS[k], bad)
     n = iti.encode_into(it, bytearray(iti.MAX_FRAME))
-    # in range for some parts (e.g. tm 200), beyond it for others (held 2)
-    assert (n > 0) == (lo <= bad <= hi), (PARTS[k], bad, n)
+    # in range for some parts (e.g. tm 200), beyond it for others (held 2,
+    # lo 256); a bool or any other non-int is never sent
+    assert (n > 0) == (type(bad) is int and lo <= bad <= hi), (PARTS[k], bad, n)
 
 
 @settings(max_examples=1000, deadline=None)
@@ -221,7 +223,7 @@ def test_max_and_field_sizes():
     dom = ((0, 4), (0, 65535), (0, 4), (0, 1), (0, 1),
            (-2500, 16500), (-12000, 10000), (-2500, 16500), (-12000, 10000),
            (0, 19), (0, 19), (0, 8))
-    claim_dom = ((0, 255), (0, 1), (0, 1), (0, 3), (0, 20), (0, 20))
+    claim_dom = ((0, 255), (0, 1), (0, 1), (0, 3), (0, 20), (0, 20), (0, 1), (0, 1))
     # every value's size depends only on its own value and grows with |v|:
     # the smallest frame has each value nearest 0, the largest each at a bound
     small = [max(lo, min(hi, 0)) for lo, hi in dom] + [0]
@@ -237,11 +239,16 @@ def test_max_and_field_sizes():
         sizes[n] = sizes.get(n, 0) + 1
     assert 18 <= min(sizes) and max(sizes) == 32
     # most are 32: coordinates beyond 255 mm, seq beyond 255 and a lane claim
-    # with hi >= 1 (bit 21 up: a uint32) each take their widest encoding
+    # with hi >= 1, into or dside (bit 20 up: a uint32) each take their
+    # widest encoding
     assert sizes[32] > 0.8 * sum(sizes.values()), sizes
-    # a claim word takes 5 bytes as soon as hi >= 1 (or lo >= 16)
-    assert size_of(claim_of([0, 0, 0, 0, 0, 1])) == 5 == size_of(claim_of([0, 0, 0, 0, 16, 0]))
-    assert size_of(claim_of([255, 1, 1, 3, 15, 0])) == 3
+    # a claim word takes 5 bytes as soon as hi >= 1, lo >= 16, into or dside
+    for parts in ([0, 0, 0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 16, 0, 0, 0],
+                  [0, 0, 0, 0, 0, 0, 1, 0], [0, 0, 0, 0, 0, 0, 0, 1]):
+        assert size_of(claim_of(parts)) == 5, parts
+    assert size_of(claim_of([255, 1, 1, 3, 15, 0, 0, 0])) == 3
+    assert size_of(claim_of([255, 0, 0, 0, 0, 0, 0, 0])) == 2
+    assert size_of(claim_of([127, 0, 0, 0, 0, 0, 0, 0])) == 1
 
 
 def test_encode_out_of_range_returns_zero():
@@ -252,8 +259,8 @@ def test_encode_out_of_range_returns_zero():
             v[k] = bad
             assert iti.encode_into(to_it(v), buf) == 0
     for k, (lo, hi) in enumerate(PART_RANGES):
-        for bad in (lo - 1, hi + 1, 2 ** 31, -2 ** 31, 2 ** 64):
-            parts = [0] * 6
+        for bad in (lo - 1, hi + 1, 2 ** 31, -2 ** 31, 2 ** 64, True, False, 1.0, None):
+            parts = [0] * 8
             parts[k] = bad
             assert iti.encode_into(make([0] * 12 + parts), buf) == 0
             parts = [h for _, h in PART_RANGES]
@@ -300,7 +307,7 @@ def odd_lists(rng):
     v = [iti.VERSION] + random_values(rng)
     k = rng.randrange(14)
     v[k] = rng.choice([None, True, 1.5, b"x", "s", [], {}, -1, 2 ** 30, -2 ** 30,
-                       2 ** 32, -2 ** 31 - 1, 2 ** 63, 65536, 256, 2, 512 << 21])
+                       2 ** 32, -2 ** 31 - 1, 2 ** 63, 65536, 256, 2, 256 << 20, 1 << 28, 1 << 29])
     if rng.random() < 0.2:
         v = v[:rng.randrange(14)] if rng.random() < 0.5 else v + [0]
     # made a frame: one more element in the header, a correct CRC after them
@@ -388,7 +395,7 @@ def test_crc_detects_every_error_up_to_three_bits_at_every_frame_length():
 
 def test_every_three_bit_flip_of_a_paper_frame_is_rejected():
     # 32 bytes: all C(256, 3) = 2 763 520 patterns through decode_into
-    claim = claim_of([200, 1, 1, 2, 5, 9])
+    claim = claim_of([200, 1, 1, 2, 5, 9, 1, 1])
     frame = bytearray(encode([3, 4242, 3, 0, 1, 12345, -8765, 16000, -9000, 12, 11, 3, claim]))
     n = len(frame)
     assert n == 32
@@ -496,12 +503,12 @@ from firmware import itinerary as iti
 from firmware.crc import crc16
 
 XY = 0x3fffffff
-ext = ([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 65535, 65535, 255, 255, 1, 1, 3, 511, 511],
-       [0, 0, 0, 0, 0, XY, -XY, XY, -XY, 0, 0, 0, 0, 0, 0, 0, 0, 0],
-       [1, 2, 3, 0, 1, 16000, -9000, -129, 65536, 4, 5, 6, 200, 0, 1, 2, 5, 300])
+ext = ([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 65535, 65535, 255, 255, 1, 1, 3, 255, 255, 1, 1],
+       [0, 0, 0, 0, 0, XY, -XY, XY, -XY, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
+       [1, 2, 3, 0, 1, 16000, -9000, -129, 65536, 4, 5, 6, 200, 0, 1, 2, 5, 200, 0, 1])
 names = ("robot", "seq", "priority", "path_type", "direction",
          "x", "y", "tx", "ty", "jc", "jl", "state",
-         "tm", "held", "ldir", "sides", "lo", "hi")
+         "tm", "held", "ldir", "sides", "lo", "hi", "into", "dside")
 srcs = []
 for vals in ext:
     it = iti.Itinerary()
@@ -585,13 +592,13 @@ def measure(res):
 once()
 res = [-1, -1, 0]
 measure(res)
-wide = [dst.tm, dst.held, dst.ldir, dst.sides, dst.lo, dst.hi]
+wide = [dst.tm, dst.held, dst.ldir, dst.sides, dst.lo, dst.hi, dst.into, dst.dside]
 for k in range(3):
     rt(k)
     if [getattr(dst, name) for name in names] == ext[k]:
         same[0] += 1
 print("RESULT", "ok" if res[2] else "alloc", res[0], res[1], good[0], rejected[0], sizes[0], sizes[1], sizes[2],
-      same[0], len(bad), wide == [255, 1, 1, 3, 511, 511])
+      same[0], len(bad), wide == [255, 1, 1, 3, 255, 255, 1, 1])
 """
 
 
@@ -607,7 +614,7 @@ def test_round_trip_on_32bit_wasi_micropython_heap_locked():
     # each of the 10 bad frames 302 times
     assert int(f[4]) == 3 * 303 + 302 and int(f[5]) == 10 * 302, lines[0]
     third = [1, 2, 3, 0, 1, 16000, -9000, -129, 65536, 4, 5, 6,
-             claim_of([200, 0, 1, 2, 5, 300])]
+             claim_of([200, 0, 1, 2, 5, 200, 0, 1])]
     assert f[6:9] == ["47", str(len(encode([0, 0, 0, 0, 0, XY, -XY, XY, -XY, 0, 0, 0, 0]))),
                       str(len(encode(third)))], lines[0]
     assert f[6:9] == ["47", "34", "32"], lines[0]

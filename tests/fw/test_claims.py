@@ -43,7 +43,7 @@ def test_cells():
     assert claims.cell_lo(plm, plm.row_t(5)) == 5 and claims.cell_hi(plm, plm.row_t(5)) == 5
     assert claims.cell_lo(plm, 4500) == 5 and claims.cell_hi(plm, 4500) == 6
     assert claims.cell_lo(plm, -3000) == 0          # garages beyond row 1: cell 0
-    assert claims.cell_hi(plm, 10 ** 8) == 511      # and never beyond the frame's range
+    assert claims.cell_hi(plm, 10 ** 8) == 255      # and never beyond the frame's range
     assert claims.cell_t(plm, 1) == 0 and claims.cell_t(plm, 0) == -1000
 
 

@@ -17,9 +17,11 @@ from firmware.crc import crc16
 FIELDS = ("robot", "seq", "priority", "path_type", "direction",
           "x", "y", "tx", "ty", "jc", "jl", "state")
 # The parts of the claim word (the 13th value), low bits first.
-PARTS = ("tm", "held", "ldir", "sides", "lo", "hi")
-SHIFTS = (0, 8, 9, 10, 12, 21)
-WIDTHS = (8, 1, 1, 2, 9, 9)
+PARTS = ("tm", "held", "ldir", "sides", "lo", "hi", "into", "dside")
+SHIFTS = (0, 8, 9, 10, 12, 20, 28, 29)
+WIDTHS = (8, 1, 1, 2, 8, 8, 1, 1)
+# the one-bit parts: exactly the int 0 or 1 (a bool is refused)
+BITS = ("held", "ldir", "into", "dside")
 ATTRS = FIELDS + PARTS
 XY = 2 ** 30 - 1
 CLAIM_MAX = 2 ** 30 - 1
@@ -29,7 +31,7 @@ RANGES = {
     "x": (-XY, XY), "y": (-XY, XY), "tx": (-XY, XY), "ty": (-XY, XY),
     "jc": (0, 65535), "jl": (0, 65535), "state": (0, 255),
     "tm": (0, 255), "held": (0, 1), "ldir": (0, 1), "sides": (0, 3),
-    "lo": (0, 511), "hi": (0, 511),
+    "lo": (0, 255), "hi": (0, 255), "into": (0, 1), "dside": (0, 1),
 }
 # Index of each element in a frame whose earlier elements are all single
 # bytes (the zero frame): header 0, version 1, robot 2, ... state 13, claim 14.
@@ -45,7 +47,7 @@ MAX_LEN = 47      # every value at its widest (the claim word 5 bytes)
 
 
 def claim_of(parts):
-    # the claim word from its 6 parts, straight from the bit layout
+    # the claim word from its 8 parts, straight from the bit layout
     w = 0
     for p, s in zip(parts, SHIFTS):
         w |= p << s
@@ -122,7 +124,7 @@ def decodes(frame):
     return values_of(it) if ok else None
 
 
-SAMPLE_CLAIM = (200, 1, 1, 2, 5, 9)   # tm, held, ldir, sides, lo, hi
+SAMPLE_CLAIM = (200, 1, 1, 2, 5, 9, 1, 1)   # tm, held, ldir, sides, lo, hi, into, dside
 
 
 def sample():
@@ -132,7 +134,7 @@ def sample():
 
 def biggest():
     return make([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 65535, 65535, 255,
-                 255, 1, 1, 3, 511, 511])
+                 255, 1, 1, 3, 255, 255, 1, 1])
 
 
 ZEROS = [0] * len(ATTRS)
@@ -167,9 +169,14 @@ def test_claim_layout():
     assert mask == CLAIM_MAX
     for name, b in zip(PARTS, WIDTHS):
         assert RANGES[name] == (0, (1 << b) - 1), name
-    assert claim_of((255, 1, 1, 3, 511, 511)) == CLAIM_MAX
-    assert parts_of(CLAIM_MAX) == [255, 1, 1, 3, 511, 511]
-    assert claim_of(SAMPLE_CLAIM) == 0x01205bc8
+    assert claim_of((255, 1, 1, 3, 255, 255, 1, 1)) == CLAIM_MAX
+    assert parts_of(CLAIM_MAX) == [255, 1, 1, 3, 255, 255, 1, 1]
+    # each part's field written out: tm 0..7, held 8, ldir 9, sides 10..11,
+    # lo 12..19, hi 20..27, into 28, dside 29
+    assert [((1 << b) - 1) << s for s, b in zip(SHIFTS, WIDTHS)] == [
+        0xff, 0x100, 0x200, 0xc00, 0xff000, 0xff00000, 0x10000000, 0x20000000]
+    assert claim_of(SAMPLE_CLAIM) == 0x30905bc8
+    assert parts_of(0x30905bc8) == list(SAMPLE_CLAIM)
 
 
 def test_defaults_are_zero_ints():
@@ -187,6 +194,14 @@ def test_copy_from():
     c = biggest()
     b.copy_from(c)
     assert values_of(b) == values_of(c)
+    # every attribute is copied, the new claim parts too: each one alone
+    for name in ATTRS:
+        src = iti.Itinerary()
+        setattr(src, name, RANGES[name][1])
+        dst = biggest()
+        setattr(dst, name, RANGES[name][0])
+        dst.copy_from(src)
+        assert values_of(dst) == values_of(src), name
 
 
 def test_crc_check_value():
@@ -207,7 +222,8 @@ def test_crc_check_value():
 def test_known_frame():
     frame = encode(sample())
     # claim: tm 200 | held 1 << 8 | ldir 1 << 9 | sides 2 << 10 | lo 5 << 12
-    # | hi 9 << 21 = 0xc8 + 0x100 + 0x200 + 0x800 + 0x5000 + 0x1200000
+    # | hi 9 << 20 | into 1 << 28 | dside 1 << 29
+    # = 0xc8 + 0x100 + 0x200 + 0x800 + 0x5000 + 0x900000 + 0x10000000 + 0x20000000
     expected = bytes([
         0x9f, 0x03, 0x03, 0xcd, 0x10, 0x92, 0x07, 0x00, 0x01,
         0xcd, 0x30, 0x39,            # x 12345
@@ -215,11 +231,11 @@ def test_known_frame():
         0xcd, 0x3e, 0x80,            # tx 16000
         0xd1, 0xdc, 0xd8,            # ty -9000
         0x0c, 0x0b, 0x03,
-        0xce, 0x01, 0x20, 0x5b, 0xc8,  # claim 0x01205bc8
-        0xcd, 0xbe, 0x10])           # crc 0xbe10 of the 30 bytes before it
+        0xce, 0x30, 0x90, 0x5b, 0xc8,  # claim 0x30905bc8
+        0xcd, 0xe9, 0x7e])           # crc 0xe97e of the 30 bytes before it
     assert frame == expected, frame
     assert len(frame) == 32
-    assert crc_bits(frame[:-2]) == 0xbe10
+    assert crc_bits(expected[:-2]) == 0xe97e
     assert crc_bits(frame) == 0              # a whole frame is one codeword
     assert decodes(frame) == values_of(sample())
 
@@ -228,17 +244,24 @@ def test_known_small_claims():
     # claim words that fit in 1, 2 and 3 bytes, each frame written out whole
     z = body_of(encode(iti.Itinerary()))
     cases = (
-        ((100, 0, 0, 0, 0, 0), b"\x64"),              # tm only: positive fixint
-        ((200, 0, 0, 0, 0, 0), b"\xcc\xc8"),          # uint8
-        ((0, 1, 0, 0, 0, 0), b"\xcd\x01\x00"),        # held: bit 8
-        ((0, 0, 1, 0, 0, 0), b"\xcd\x02\x00"),        # ldir: bit 9
-        ((0, 0, 0, 1, 0, 0), b"\xcd\x04\x00"),        # sides A: bit 10
-        ((0, 0, 0, 2, 0, 0), b"\xcd\x08\x00"),        # sides B: bit 11
-        ((0, 0, 0, 0, 1, 0), b"\xcd\x10\x00"),        # lo 1: bit 12
-        ((0, 0, 0, 0, 16, 0), b"\xce\x00\x01\x00\x00"),  # lo 16: bit 16
-        ((0, 0, 0, 0, 256, 0), b"\xce\x00\x10\x00\x00"),  # lo 256: bit 20
-        ((0, 0, 0, 0, 0, 1), b"\xce\x00\x20\x00\x00"),  # hi 1: bit 21
-        ((0, 0, 0, 0, 0, 256), b"\xce\x20\x00\x00\x00"),  # hi 256: bit 29
+        ((100, 0, 0, 0, 0, 0, 0, 0), b"\x64"),              # tm only: positive fixint
+        ((200, 0, 0, 0, 0, 0, 0, 0), b"\xcc\xc8"),          # uint8
+        ((0, 1, 0, 0, 0, 0, 0, 0), b"\xcd\x01\x00"),        # held: bit 8
+        ((0, 0, 1, 0, 0, 0, 0, 0), b"\xcd\x02\x00"),        # ldir: bit 9
+        ((0, 0, 0, 1, 0, 0, 0, 0), b"\xcd\x04\x00"),        # sides A: bit 10
+        ((0, 0, 0, 2, 0, 0, 0, 0), b"\xcd\x08\x00"),        # sides B: bit 11
+        ((0, 0, 0, 0, 1, 0, 0, 0), b"\xcd\x10\x00"),        # lo 1: bit 12
+        ((0, 0, 0, 0, 15, 0, 0, 0), b"\xcd\xf0\x00"),       # lo 15: bits 12..15
+        ((255, 1, 1, 3, 15, 0, 0, 0), b"\xcd\xff\xff"),     # the widest uint16
+        ((0, 0, 0, 0, 16, 0, 0, 0), b"\xce\x00\x01\x00\x00"),  # lo 16: bit 16
+        ((0, 0, 0, 0, 128, 0, 0, 0), b"\xce\x00\x08\x00\x00"),  # lo 128: bit 19
+        ((0, 0, 0, 0, 255, 0, 0, 0), b"\xce\x00\x0f\xf0\x00"),  # lo 255: bits 12..19
+        ((0, 0, 0, 0, 0, 1, 0, 0), b"\xce\x00\x10\x00\x00"),  # hi 1: bit 20
+        ((0, 0, 0, 0, 0, 128, 0, 0), b"\xce\x08\x00\x00\x00"),  # hi 128: bit 27
+        ((0, 0, 0, 0, 0, 255, 0, 0), b"\xce\x0f\xf0\x00\x00"),  # hi 255: bits 20..27
+        ((0, 0, 0, 0, 0, 0, 1, 0), b"\xce\x10\x00\x00\x00"),  # into: bit 28
+        ((0, 0, 0, 0, 0, 0, 0, 1), b"\xce\x20\x00\x00\x00"),  # dside: bit 29
+        ((0, 0, 0, 0, 20, 20, 1, 1), b"\xce\x31\x41\x40\x00"),  # paper field's last cell
     )
     for parts, enc in cases:
         it = make([0] * 12 + list(parts))
@@ -351,9 +374,10 @@ def test_encode_rejects_out_of_range_claim_parts():
     for k in range(len(PARTS)):
         name = PARTS[k]
         lo, hi = RANGES[name]
-        # hi + 1 would spill into the next part's bits (or beyond bit 29)
+        # hi + 1 would spill into the next part's bits (or beyond bit 29);
+        # bools are refused even where their value is in range
         for bad in (lo - 1, hi + 1, 2 * hi + 1, -hi, 2 ** 31, 2 ** 40, -2 ** 40,
-                    1.0, None, True, "1"):
+                    1.0, 0.0, None, True, False, "1", b"\x01"):
             for it in (sample(), iti.Itinerary(), biggest()):
                 setattr(it, name, bad)
                 assert iti.encode_into(it, buf) == 0, (name, bad)
@@ -363,6 +387,49 @@ def test_encode_rejects_out_of_range_claim_parts():
             it = sample()
             setattr(it, name, v)
             assert iti.encode_into(it, buf) > 0, (name, v)
+
+
+def test_claim_part_spill_is_not_sent():
+    # One past a part's top is the lowest bit of its neighbour (or bit 30):
+    # were it packed unchecked it would read back as a different claim.
+    buf = bytearray(iti.MAX_FRAME)
+    for k in range(len(PARTS)):
+        over = [0] * len(PARTS)
+        over[k] = RANGES[PARTS[k]][1] + 1
+        if k + 1 < len(PARTS):
+            nxt = [0] * len(PARTS)
+            nxt[k + 1] = 1
+            assert claim_of(over) == claim_of(nxt), PARTS[k]
+        else:
+            assert claim_of(over) == CLAIM_MAX + 1
+        assert iti.encode_into(make([0] * 12 + over), buf) == 0, PARTS[k]
+        # nor with every other part set: no carry into the rest
+        full = [RANGES[p][1] for p in PARTS]
+        full[k] += 1
+        assert iti.encode_into(make([0] * 12 + full), buf) == 0, PARTS[k]
+    # the old layout's lo and hi of 9 bits are out of range now
+    for name in ("lo", "hi"):
+        for v in (256, 300, 511):
+            it = sample()
+            setattr(it, name, v)
+            assert iti.encode_into(it, buf) == 0, (name, v)
+
+
+def test_bit_parts_take_only_int_0_and_1():
+    buf = bytearray(iti.MAX_FRAME)
+    for name in BITS:
+        for v in (0, 1):
+            it = sample()
+            setattr(it, name, v)
+            n = iti.encode_into(it, buf)
+            dst = iti.Itinerary()
+            assert n == 32 and iti.decode_into(buf, n, dst), (name, v)
+            got = getattr(dst, name)
+            assert type(got) is int and got == v, (name, v)
+        for bad in (True, False, 2, -1, 1.0, 0.0, None, "0", "1"):
+            for it in (sample(), iti.Itinerary(), biggest()):
+                setattr(it, name, bad)
+                assert iti.encode_into(it, buf) == 0, (name, bad)
 
 
 def test_encode_rejects_short_buffer():
@@ -398,12 +465,26 @@ def test_decode_claim_word_bounds():
     good = (
         (b"\x00", 0), (b"\x7f", 127), (b"\xcc\x05", 5), (b"\xcd\x00\x05", 5),
         (b"\xd0\x05", 5), (b"\xd1\x00\x05", 5), (b"\xd2\x00\x00\x00\x05", 5),
-        (b"\xcd\xff\xff", 65535), (b"\xce\x00\x20\x00\x00", 2 ** 21),
+        (b"\xcd\xff\xff", 65535), (b"\xce\x00\x01\x00\x00", 2 ** 16),
+        (b"\xce\x00\x10\x00\x00", 2 ** 20), (b"\xce\x0f\xf0\x00\x00", 255 << 20),
+        (b"\xce\x10\x00\x00\x00", 2 ** 28), (b"\xce\x20\x00\x00\x00", 2 ** 29),
+        (b"\xd2\x30\x00\x00\x00", 3 << 28),
         (b"\xce\x3f\xff\xff\xff", CLAIM_MAX), (b"\xd2\x3f\xff\xff\xff", CLAIM_MAX),
     )
     for enc, w in good:
         got = decodes(seal(put(z, "claim", enc)))
         assert got == [0] * 12 + parts_of(w), (enc, got)
+    # the top bits, part by part as the layout says (tm, held, ldir, sides,
+    # lo, hi, into, dside)
+    for enc, parts in (
+            (b"\xce\x00\x0f\xf0\x00", [0, 0, 0, 0, 255, 0, 0, 0]),
+            (b"\xce\x0f\xf0\x00\x00", [0, 0, 0, 0, 0, 255, 0, 0]),
+            (b"\xce\x10\x00\x00\x00", [0, 0, 0, 0, 0, 0, 1, 0]),
+            (b"\xce\x20\x00\x00\x00", [0, 0, 0, 0, 0, 0, 0, 1]),
+            (b"\xce\x31\x41\x40\x00", [0, 0, 0, 0, 20, 20, 1, 1]),
+            (b"\xce\x30\x90\x5b\xc8", list(SAMPLE_CLAIM)),
+            (b"\xce\x3f\xff\xff\xff", [255, 1, 1, 3, 255, 255, 1, 1])):
+        assert decodes(seal(put(z, "claim", enc))) == [0] * 12 + parts, enc
     bad = (
         b"\xce\x40\x00\x00\x00",          # 2**30: one beyond the 30 bits
         b"\xce\x7f\xff\xff\xff", b"\xce\x80\x00\x00\x00", b"\xce\xff\xff\xff\xff",
