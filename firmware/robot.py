@@ -249,7 +249,6 @@ class Firmware:
         self.side = side_of(self.plm, self.gs)
         self.lane_base = lane_s(self.plm, self.side, c.lane_offset)
         self.level = 0              # detour lane (0 = base lane)
-        self.hold = False           # waiting outside for a blocked last row
         self.tmp_on = False         # a sideways step before the route goes on
         self.tmp_s = self.tmp_t = 0
         self.tmp_lateral = True     # the step is across the lane only
@@ -454,7 +453,7 @@ class Firmware:
         plm = self.plm
         todo = self._unsprayed()
         j = plm.row_of_t(self.t)
-        self.tmp_on = self.hold = self.backing = False
+        self.tmp_on = self.backing = False
         self.level = 0
         self.k = 0
         self.last_row = 0
@@ -847,9 +846,7 @@ class Firmware:
                 # wait here could be one the robot in the row waits on too
                 self.stop_code_next = code
                 self._flip_last()
-            elif self.hold:
-                self.hold = False
-        if k == WP_LANE and not self.hold:
+        if k == WP_LANE:
             self._detour()
         self._aim()
         code = avoid.blocked(self)
@@ -950,26 +947,6 @@ class Firmware:
             if self.paths[k].row == row:
                 return k
         return 0
-
-    def _hold(self, code):
-        # The last row is blocked: wait beside the lane (level 1) and one row
-        # off its line, leaving the lane and the row's exit free for the
-        # robot that has to come out.
-        if not self.hold:
-            self.hold = True
-            self._shift(1)
-            tj = self.plm.row_t(self.row)
-            self.tmp_t = tj + self.plm.spacing if self.t > tj else tj - self.plm.spacing
-            self.tmp_lateral = False
-            self._goal()
-        self.stop_code_next = code
-        if self.tmp_on:
-            self._aim()
-            if not avoid.blocked(self):
-                self.stop_code = 0
-                self._drive()
-                return True
-        return False
 
     def _shift(self, level):
         # Step sideways to lane `level` at the current offset, then go on.
