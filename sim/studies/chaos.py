@@ -32,6 +32,7 @@ import numpy as np
 
 from sim.faults.checker import passed
 from sim.faults.schedule import GNSS, PROCESS, RADIO, TRANSPORT, needs_zenoh
+from sim.studies.sweep import pool_context
 
 INTENSITIES = ("low", "medium", "high")
 _COUNT = {"low": (1, 2), "medium": (2, 3), "high": (3, 5)}
@@ -269,9 +270,7 @@ def chaos(runs, seed, scenario=None, robots=None, targets=None, kinds=None, inte
             rows.append(_task(sp))
             bar.update()
     else:
-        import multiprocessing as mp
-        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-        with ctx.Pool(min(jobs, len(specs)), initializer=_worker_signals) as pool:
+        with pool_context().Pool(min(jobs, len(specs)), initializer=_worker_signals) as pool:
             for row in pool.imap_unordered(_task, specs, chunksize=1):
                 rows.append(row)
                 bar.update()

@@ -142,6 +142,17 @@ def _clean(v):
     return v
 
 
+def pool_context():
+    """The multiprocessing context for worker pools: workers forked from a
+    clean server process ("forkserver") where there is one. A process that
+    has had other threads (a Zenoh session's, in the test suite) cannot fork
+    safely: a child can inherit a lock another thread held, and hang."""
+    import multiprocessing as mp
+    if "forkserver" in mp.get_all_start_methods():
+        return mp.get_context("forkserver")
+    return mp.get_context()
+
+
 def _worker_signals():
     # Workers are forked from the CLI, whose handlers turn SIGTERM into
     # KeyboardInterrupt (a traceback per worker when the pool ends them with
@@ -270,9 +281,7 @@ def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, m
         for spec in specs:
             take(_task(spec))
     else:
-        import multiprocessing as mp
-        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else mp.get_context()
-        with ctx.Pool(min(jobs, len(specs)), initializer=_worker_signals) as pool:
+        with pool_context().Pool(min(jobs, len(specs)), initializer=_worker_signals) as pool:
             for res in pool.imap_unordered(_task, specs, chunksize=1):
                 take(res)
     wall = time.monotonic() - t0
