@@ -250,8 +250,7 @@ class Firmware:
         self.lane_base = lane_s(self.plm, self.side, c.lane_offset)
         self.level = 0              # detour lane (0 = base lane)
         self.tmp_on = False         # a sideways step before the route goes on
-        self.tmp_s = self.tmp_t = 0
-        self.tmp_lateral = True     # the step is across the lane only
+        self.tmp_s = 0
         self.goal_s = self.goal_t = 0
         self.path_s = self.path_t = 0
         self.us = self.ut = 0       # unit direction used by avoid (Q10)
@@ -670,7 +669,7 @@ class Firmware:
             self.goal_s = self.tmp_s
             # a step to another lane stays a sideways step from where I am,
             # also after I was pushed along the lane to make room
-            self.goal_t = self.t if self.tmp_lateral else self.tmp_t
+            self.goal_t = self.t
         else:
             k = self.wk[i]
             if (k == WP_LANE or k == WP_OUT) and self.level:
@@ -952,9 +951,7 @@ class Firmware:
         # Step sideways to lane `level` at the current offset, then go on.
         self.level = level
         self.tmp_s = self._lane_at(level)
-        self.tmp_t = self.t
         self.tmp_on = True
-        self.tmp_lateral = True
         self._goal()
 
     def _detour(self):
