@@ -10,7 +10,7 @@ demo: $(STAMP)
 	$(BIN)/ridgelink demo
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q -n auto --dist worksteal $(PYTEST_ARGS)
 
 venv: $(STAMP)
 

@@ -63,6 +63,15 @@ def row_conflict(fw):
 def _row_peer(fw, i):
     if fw.peers.away(i, fw.now):
         return NONE
+    if fw.peers.gone(i, fw.now):
+        # a robot taken for dead is no traffic, only an obstacle: one deep
+        # in the row is met by the motion check and left behind by turning
+        # back (firmware/robot.py); one at the end I would enter by makes
+        # the row one to enter from its other end, as type 1a does
+        if _blocks_entry(fw, i):
+            fw.conflict_peer = fw.peers.its[i].robot
+            return C1A
+        return NONE
     p = fw.peers.its[i]
     if p.state == DONE:
         return NONE
@@ -79,6 +88,17 @@ def _row_peer(fw, i):
             and (A_TO_B if p.dside == 0 else B_TO_A) != fw.want_dir):
         return _type_1b(fw, i)
     return NONE
+
+
+def _blocks_entry(fw, i):
+    # peer i's body stands in the way into row want_row by its entry end
+    # for want_dir (in the row's end or in the lane before it)
+    p = fw.peers
+    dt = p.t[i] - fw.plm.row_t(fw.want_row)
+    if dt >= fw.corridor or dt <= -fw.corridor:
+        return False
+    d = p.s[i] if fw.want_dir == A_TO_B else fw.plm.length - p.s[i]
+    return -(fw.cfg.lane_offset + fw.corridor) < d < fw.gate + fw.corridor
 
 
 def dest_row(plm, it):
@@ -151,11 +171,12 @@ def _block(fw, i):
 
 def _in_way(fw, i):
     # The point _rel_at placed: in my corridor ahead within the safe
-    # distance. A robot that is done never moves again: it is in my way only
-    # if my disc, driving on to my goal, would touch it.
+    # distance. A robot that is done never moves again, nor one taken for
+    # dead: it is in my way only if my disc, driving on to my goal, would
+    # touch it.
     if fw.along <= 0 or fw.along >= fw.cfg.safe_distance or fw.lat >= fw.corridor:
         return False
-    if fw.peers.its[i].state == DONE:
+    if fw.peers.its[i].state == DONE or fw.peers.gone(i, fw.now):
         if fw.along <= fw.dgoal:
             return fw.lat < fw.parked_gap
         return hypot(fw.ps - fw.goal_s, fw.pt - fw.goal_t) < fw.parked_gap
@@ -166,8 +187,8 @@ def _moved(fw, i):
     # Where peer i may be by now, if its news is old: _rel_at of that point,
     # `e` mm along its announced way (not beyond the point it announced).
     e = fw.peers.info_age(i, fw.now) - fw.cfg.tick_ms
-    if e <= 0 or fw.peers.its[i].state == DONE:
-        return False
+    if e <= 0 or fw.peers.its[i].state == DONE or fw.peers.gone(i, fw.now):
+        return False            # (a dead one has not moved)
     if e > 2 * fw.cfg.peer_timeout_ms:
         e = 2 * fw.cfg.peer_timeout_ms
     return _ahead_of(fw, i, fw.cfg.speed * e // 1000)

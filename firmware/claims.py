@@ -13,13 +13,20 @@ when the claim is granted:
 1. Post the claim only when the next row is free for me (the paper's
    types 1a/1b: otherwise defer the row, or wait in the siding without a
    claim) and no robot ahead of me in my row will leave before me.
-2. A posted claim is granted after `settle_ms` (longer than twice the worst
-   radio delay designed for, plus a few frames) if no peer's claim overlaps
-   it that is in use (held), or posted by a robot with right of way.
+2. A posted claim is granted once every peer that could contest it has
+   echoed it (`heard`: its frames carry my robot id and the seq of a frame
+   of mine with the claim), and it has stood for `settle_ms` (a few
+   frames), if no peer's claim overlaps it that is in use (held), or posted
+   by a robot with right of way. A peer's echoing frame shows what it
+   decided after hearing my claim, so two claims that overlap are never
+   both granted, whatever the delay. Peers that cannot reach my cells
+   before I am through need not echo; nor peers silent for longer than
+   `Config.gone_ms`, taken for dead.
 3. A held claim shrinks as the robot drives (it keeps only what lies ahead)
    and is released when the robot is in its next siding.
 4. A silent peer keeps the claim it last sent: it runs these rules, so it
-   cannot be beyond it.
+   cannot be beyond it (until it is taken for dead, `gone`: its body
+   stays an obstacle for the motion checks, its claims no longer bind).
 
 Two claims overlap when they share a side and their cell ranges come closer
 than `sep` (a disc diameter plus margin) across the lane. All functions act
@@ -175,8 +182,34 @@ def free(fw):
     return True
 
 
+def heard(fw):
+    """Every peer that could contest my posted claim has echoed it (rule
+    5: a robot that cannot tell whether it is heard claims nothing)."""
+    p = fw.peers
+    crowd = p.crowd()
+    for i in range(p.n):
+        if not p.acked[i] and _must_echo(fw, i, crowd):
+            fw.conflict_peer = p.its[i].robot
+            return False
+    return True
+
+
+def _must_echo(fw, i, crowd):
+    # A peer keeps the nearest robots it hears (firmware/peers.py); with my
+    # table full to Chebyshev distance `crowd`, one nearer than half of it
+    # has fewer than a full table of robots nearer to it than I am, so it
+    # keeps me and can echo. Beyond that it may not know me (more robots
+    # within reach than a table holds: outside the envelope).
+    p = fw.peers
+    if p.away(i, fw.now) or p.gone(i, fw.now) or p.its[i].state == DONE:
+        return False
+    if 2 * p.cheb(i) >= crowd:
+        return False
+    return not _first(fw, i)
+
+
 def _contests(fw, i):
-    if fw.peers.away(i, fw.now):
+    if fw.peers.away(i, fw.now) or fw.peers.gone(i, fw.now):
         return False
     it = fw.peers.its[i]
     if it.state == DONE or not it.sides:
@@ -229,7 +262,9 @@ def _follow(fw, i):
     if _in_crop_s(fw, fw.peers.s[i]) and not _in_strip(fw, fw.peers.t[i]):
         return False            # not on a lane yet: it may come out anywhere
     if it.sides == 3:
-        return fw.me.sides == 3 and it.ldir == fw.me.ldir and _crossing_ahead(fw, i)
+        # (ldir names the corner; the same way round it: to the same side)
+        return (fw.me.sides == 3 and it.ldir == fw.me.ldir and it.dside == fw.me.dside
+                and _crossing_ahead(fw, i))
     if side_of(fw.plm, fw.peers.s[i]) != it.sides >> 1:
         return False            # (the peer's one side: the lane it is on)
     if fw.me.sides != 3:

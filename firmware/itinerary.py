@@ -22,6 +22,15 @@ frame stays a fixarray (at most 15 elements) and short:
     bit  28      into: the way ends in a row (its entry), not at a garage
     bit  29      dside: the side the way ends on (0 = A, 1 = B)
 
+and `state` is a word too, so that a robot can echo the claims it hears
+(rule 5 of the headland rules: a claim is granted only when every peer that
+could contest it is known to have heard it):
+
+    bits 0..3    state (0..8, below)
+    bit  4       echo: the next two parts are set
+    bits 5..12   echo_robot: a robot whose posted claim I heard
+    bits 13..28  echo_seq: the seq of its last frame I took
+
 Each of the first 14 ints uses the smallest msgpack encoding, chosen exactly
 as msgpack-python's packer does (positive fixint, negative fixint, uint8/16/32
 for values > 127, int8/16/32 for values < -32), so the frame up to the CRC is
@@ -41,12 +50,14 @@ values end where they did in the whole frame, not 3 bytes before its end.
 
 Valid ranges (anything else is never sent and never accepted):
 
-    VERSION 3 | robot, priority, state 0..255 | seq, jc, jl 0..65535 | claim 0..2**30 - 1
+    VERSION 4 | robot, priority, jc, jl 0..255 | seq 0..65535 | state 0..2**29 - 1
+    claim 0..2**30 - 1
     path_type, direction 0..1 | x, y, tx, ty -(2**30 - 1) .. 2**30 - 1 (mm)
 
-The largest frame is 47 bytes (MAX_FRAME = 48 leaves headroom); on the
-paper field 18..32 (most are 32: coordinates beyond 255 mm take 3 bytes,
-and the claim 5 once a claim was made).
+The largest frame is 48 bytes (MAX_FRAME); on the paper field 18..36
+(most are 32: coordinates beyond 255 mm take 3 bytes, the claim 5 once a
+claim was made, and the state 5 while it echoes a claim). Rows (jc, jl)
+are 0..255 as the lane cells are.
 The coordinate bound keeps every value a small int on 32-bit boards.
 
 The decoder is tolerant in one way only: it accepts any msgpack int encoding
@@ -55,8 +66,8 @@ rejects: a header other than fixarray-15 (array16/array32 included), a
 version other than VERSION, non-int elements, 64-bit ints (0xcf/0xd3: never
 needed, and a 32-bit board could not read them without bigints),
 out-of-range values, a CRC not encoded as uint16 or not matching, truncation
-and trailing bytes. Versions 1 (no CRC) and 2 (no claim) are not accepted: a
-fleet runs one firmware version.
+and trailing bytes. Versions 1 (no CRC), 2 (no claim) and 3 (no echo) are
+not accepted: a fleet runs one firmware version.
 
 Both encode_into and decode_into are allocation-free on MicroPython and never
 raise on bad input. They share a module-level scratch list, so they are not
@@ -74,7 +85,7 @@ except ImportError:
 
 _IS_MP = sys.implementation.name == "micropython"
 
-VERSION = const(3)
+VERSION = const(4)
 MAX_FRAME = const(48)
 
 # path_type
@@ -106,7 +117,7 @@ _XY = const(0x3fffffff)
 
 # Per-element bounds, in frame order (element 0 is the version).
 _LO = (VERSION, 0, 0, 0, 0, 0, -_XY, -_XY, -_XY, -_XY, 0, 0, 0, 0)
-_HI = (VERSION, 255, 65535, 255, 1, 1, _XY, _XY, _XY, _XY, 65535, 65535, 255, _XY)
+_HI = (VERSION, 255, 65535, 255, 1, 1, _XY, _XY, _XY, _XY, 255, 255, 0x1fffffff, _XY)
 
 # Payload bytes for the tags 0xcc..0xd3; 0 marks the 64-bit ints we reject.
 _WIDTH = (1, 2, 4, 0, 1, 2, 4, 0)
@@ -138,6 +149,9 @@ class Itinerary:
         self.hi = 0
         self.into = 0     # 1: the claimed way ends at a row entry
         self.dside = 0    # the side it ends on (0 A, 1 B)
+        self.echo = 0     # 1: echo_robot, echo_seq are set
+        self.echo_robot = 0   # a robot whose posted claim I heard ...
+        self.echo_seq = 0     # ... and the seq of its last frame I took
 
     def copy_from(self, other):
         self.robot = other.robot
@@ -160,6 +174,9 @@ class Itinerary:
         self.hi = other.hi
         self.into = other.into
         self.dside = other.dside
+        self.echo = other.echo
+        self.echo_robot = other.echo_robot
+        self.echo_seq = other.echo_seq
 
 
 def _load(it):
@@ -176,7 +193,7 @@ def _load(it):
     v[9] = it.ty
     v[10] = it.jc
     v[11] = it.jl
-    v[12] = it.state
+    v[12] = _pack_state(it)
     v[13] = _pack(it)
 
 
@@ -193,6 +210,19 @@ def _pack(it):
         return -1
     return (tm | (sd << 10) | (lo << 12) | (hi << 20)
             | (it.held << 8) | (it.ldir << 9) | (it.into << 28) | (it.dside << 29))
+
+
+def _pack_state(it):
+    st = it.state
+    r = it.echo_robot
+    q = it.echo_seq
+    if not (_int(st) and _int(r) and _int(q) and _bit(it.echo)):
+        return -1
+    if not (0 <= st <= 15 and 0 <= r <= 255 and 0 <= q <= 65535):
+        return -1
+    if not it.echo:
+        return st if r == 0 and q == 0 else -1
+    return st | 16 | (r << 5) | (q << 13)
 
 
 def _int(v):
@@ -216,7 +246,11 @@ def _store(it):
     it.ty = v[9]
     it.jc = v[10]
     it.jl = v[11]
-    it.state = v[12]
+    w = v[12]
+    it.state = w & 15
+    it.echo = (w >> 4) & 1
+    it.echo_robot = (w >> 5) & 255
+    it.echo_seq = (w >> 13) & 0xFFFF
     w = v[13]
     it.tm = w & 255
     it.held = (w >> 8) & 1
@@ -360,7 +394,7 @@ def decode_into(buf, n, it):
     """
     if not _buf_ok(buf, n):
         return False
-    if not _parse(buf, n - 3) or not _crc_ok(buf, n):
+    if not _parse(buf, n - 3) or not _crc_ok(buf, n) or not _echo_ok():
         return False
     _store(it)
     return True
@@ -378,6 +412,12 @@ def _parse(buf, end):
         if i == 0:
             return False
     return i == end
+
+
+def _echo_ok():
+    # echo parts without the echo bit are never sent
+    w = _vals[12]
+    return w < 16 or (w & 16) != 0
 
 
 def _crc_ok(buf, n):

@@ -23,6 +23,13 @@ the edge of the range has driven out of it (`away`) and is ignored until it
 is heard again. (A robot that dies exactly at the edge of another's range is
 then not avoided by that one: the price of a short radio.)
 
+Echoes (rule 5 of the headland rules, firmware/claims.py): while I have a
+lane claim posted (`post_seq`: the seq of my first frame that carries it),
+a peer's frame that echoes me with a seq at or after it tells me that the
+peer has heard my claim (`acked`); `post(seq)` starts a new claim with no
+peer having acked it. A peer silent for longer than `gone` ms is taken for
+dead (`gone`): it is no longer asked to ack.
+
 Frames of a peer that are not newer than its last one (duplicates, reordered
 frames) are dropped, unless the peer has been silent for longer than
 `timeout`: a robot that reboots counts its seq from 1 again, and without this
@@ -43,8 +50,12 @@ def age(now, then):
 
 
 class PeerTable:
-    def __init__(self, size, timeout=None, range_mm=0, edge_mm=0):
+    def __init__(self, size, timeout=None, range_mm=0, edge_mm=0, robot=0, gone_ms=0):
         self.size = size
+        self.robot = robot                           # my id (echoes of me)
+        self.gone_ms = gone_ms                       # silent so long: dead (0: never)
+        self.post_seq = 0                            # my posted claim's first seq
+        self.acked = [0] * size                      # it has heard my posted claim
         self.timeout = timeout                       # ms; None: seq order only
         self.range = range_mm                        # the radio's range (0: unlimited)
         self.edge = edge_mm
@@ -81,6 +92,7 @@ class PeerTable:
             self.old += 1
             return False
         self.its[i].copy_from(it)
+        self._echoed(i, it)
         self.heard[i] = now
         self.lag[i] = lag
         self.s[i] = plm.s_of(it.x, it.y)
@@ -90,16 +102,23 @@ class PeerTable:
         self.tt[i] = plm.t_of(it.tx, it.ty)
         return True
 
+    def _echoed(self, i, it):
+        # its frame echoes my posted claim
+        if it.echo and it.echo_robot == self.robot and _at_or_after(it.echo_seq, self.post_seq):
+            self.acked[i] = 1
+
     def _slot(self, it, plm):
         # a slot for a robot not in the table, or -1
         if self.n < self.size:
             self.n += 1
+            self.acked[self.n - 1] = 0
             return self.n - 1
         i = self._farthest(_cheb(plm.s_of(it.x, it.y) - self.ms, plm.t_of(it.x, it.y) - self.mt))
         if i < 0:
             self.dropped += 1
         else:
             self.evicted += 1
+            self.acked[i] = 0
         return i
 
     def _farthest(self, far):
@@ -112,6 +131,22 @@ class PeerTable:
                 far = d
                 k = i
         return k
+
+    def cheb(self, i):
+        """Chebyshev distance (mm) from me to peer i's last position."""
+        return _cheb(self.s[i] - self.ms, self.t[i] - self.mt)
+
+    def crowd(self):
+        """Chebyshev mm to the farthest peer kept when the table is full (a
+        nearer newcomer would evict it); unbounded while there is room."""
+        if self.n < self.size:
+            return 0x3fffffff
+        far = 0
+        for i in range(self.n):
+            d = self.cheb(i)
+            if d > far:
+                far = d
+        return far
 
     def info_age(self, i, now):
         """ms since peer i's last frame was sent (arrival age + transit)."""
@@ -129,6 +164,16 @@ class PeerTable:
         return (self.range > 0 and self.far[i] >= self.range - self.edge
                 and age(now, self.heard[i]) > self.timeout)
 
+    def post(self, seq):
+        """A new claim of mine, first sent with `seq`: nobody has heard it."""
+        self.post_seq = seq
+        for i in range(self.n):
+            self.acked[i] = 0
+
+    def gone(self, i, now):
+        """Peer i has been silent for so long that it is taken for dead."""
+        return self.gone_ms > 0 and age(now, self.heard[i]) > self.gone_ms
+
     def silent(self, i, now, timeout):
         return age(now, self.heard[i]) > timeout
 
@@ -137,6 +182,11 @@ def _cheb(a, b):
     a = a if a >= 0 else -a
     b = b if b >= 0 else -b
     return a if a > b else b
+
+
+def _at_or_after(a, b):
+    # 16-bit sequence numbers: a is b or newer
+    return ((a - b) & 0xFFFF) < 0x8000
 
 
 def _newer(a, b):

@@ -104,7 +104,7 @@ class Config:
                  lane_offset=None, detour_step=None, detour_distance=None,
                  fix_timeout_ms=None, arrive_mm=20, max_peers=16,
                  first_direction=None, max_delay_ms=1000, settle_ms=None,
-                 lane_claims=True, radio_range_mm=0):
+                 lane_claims=True, radio_range_mm=0, gone_ms=30000):
         self.robot = robot
         self.priority = priority
         self.plm = plm
@@ -128,10 +128,16 @@ class Config:
         self.fix_timeout_ms = fix_timeout_ms if fix_timeout_ms else 3 * tick_ms
         self.arrive_mm = arrive_mm
         self.max_peers = max_peers
-        # Radio delay the lane claims are designed for; a posted claim is
-        # granted after twice that plus three frames (firmware/claims.py).
+        # Radio delay the time margins are designed for (a claim I am
+        # through before a peer can get there; when to post a claim).
         self.max_delay_ms = max_delay_ms
-        self.settle_ms = settle_ms if settle_ms is not None else 2 * max_delay_ms + 3 * tick_ms
+        # A posted claim is granted once every peer that could contest it
+        # has echoed it and it has stood for settle_ms (firmware/claims.py).
+        self.settle_ms = settle_ms if settle_ms is not None else 3 * tick_ms
+        # A peer silent for longer is taken for dead: its claims no longer
+        # bind and it is not asked to echo (its body stays an obstacle).
+        # Cut-offs shorter than this are inside the safety envelope.
+        self.gone_ms = gone_ms
         # False: no lane claims, only the fall-backs underneath them (the
         # paper's types 3 and 4 where robots meet in a lane; for tests of
         # those and for comparison)
@@ -198,7 +204,7 @@ class Firmware:
         # a peer last heard this near the edge of the radio's range, and
         # silent since, has left it: a second of driving, plus GNSS noise
         self.peers = PeerTable(c.max_peers, c.peer_timeout_ms, c.radio_range_mm,
-                               c.speed + c.radius)
+                               c.speed + c.radius, c.robot, c.gone_ms)
         self.me = Itinerary()
         self.me.robot = c.robot
         self.me.priority = c.priority
@@ -225,7 +231,9 @@ class Firmware:
         # (lane traffic passes it a corridor apart): the siding's edge.
         self.gate = max(0, self.corridor - c.lane_offset) + 100
         self.parked = True          # in the garage, not left yet
-        self.post_mm = c.speed * c.settle_ms // 1000 + self.step_mm
+        # a claim is posted this far before the gate: an echo's round trip
+        self.post_mm = c.speed * (c.settle_ms + 2 * c.tick_ms) // 1000 + self.step_mm
+        self.echo_i = 0             # the peer slot I echoed last
         self.way_mm = 0             # length of my claimed way (claims.way)
         # a claim that I am through before a peer can get there does not
         # wait for it: margin for hold-ups (claims._first)
@@ -765,8 +773,10 @@ class Firmware:
             return 0 if self.parked else 2
         if not m.sides:
             self.claim_since = self.now
+            self.peers.post((m.seq + 1) & 0xFFFF)   # (the next frame carries it)
         self.claim_row = claims.way(self, self.wi)
-        if age(self.now, self.claim_since) >= self.cfg.settle_ms and claims.free(self):
+        if (age(self.now, self.claim_since) >= self.cfg.settle_ms and claims.free(self)
+                and claims.heard(self)):
             m.held = 1
             self.parked = False
             self.counters.claims += 1
@@ -849,7 +859,8 @@ class Firmware:
             self._detour()
         self._aim()
         code = avoid.blocked(self)
-        if code == avoid.HEAD_ON and avoid.outranks(self, self.block_i) and self._turn_back():
+        if ((code == avoid.HEAD_ON and avoid.outranks(self, self.block_i) or self._dead_ahead(code))
+                and self._turn_back()):
             self._aim()
             code = avoid.blocked(self)
         if code:
@@ -859,12 +870,19 @@ class Firmware:
         self.backing = False
         return True
 
+    def _dead_ahead(self, code):
+        # stopped in my row by a robot taken for dead (silent for gone_ms):
+        # it will not move, so the row is a dead end from here
+        return (code == avoid.C2 or code == avoid.HEAD_ON) and self.peers.gone(self.block_i, self.now)
+
     def _turn_back(self):
         # Head-on in my row with a robot that has right of way (we entered
         # from opposite ends without hearing each other: lost frames, a
-        # short radio): I give the row up for now, as type 1a would have
-        # had me do, and leave it by the end I came in by, along its line.
-        # Its targets I have not sprayed go to the end of my plan.
+        # short radio), or stopped by a dead one: I give the row up for now,
+        # as type 1a would have had me do, and leave it by the end I came in
+        # by, along its line. Its targets I have not sprayed go to the end
+        # of my plan; beyond a dead robot, they are worked from the other
+        # end (where the row is a dead end from that side too).
         j = self.wr[self.wi]
         kc = self._k_of(j)
         if self.path_type != WORKING or kc < 0 or self.paths[kc].row != j:
@@ -880,8 +898,12 @@ class Firmware:
                  self.t, WP_OUT, j)]
         self.paths[kc].targets = [(int(p[0]), int(p[1])) for p in left]
         self.paths = defer_row(self.paths, kc)
+        lp = self.paths[-1]
         if not left:
             self.paths.pop()            # (nothing left there)
+        elif lp.direction != back and self.peers.gone(self.block_i, self.now):
+            lp.direction = back         # from the other end
+            lp.targets.reverse()
         self.k = kc
         self.counters.replans += 1
         self._build_route(lead[-1][0], lead[-1][1], lead, back, [])
@@ -991,7 +1013,7 @@ class Firmware:
         ds = -self.s if self.s < 0 else self.s - self.plm.length      # > 0: beside the row ends
         dt = -half - self.t if self.t < 0 else self.t - self.plm.row_t(self.plm.rows) - half
         if ds < r and dt < r:
-            return -128 < self.ut < 128
+            return -128 < self.ut < 128 and self._on_row_line()
         if ds >= r:
             inward = self.us if self.s < 0 else -self.us
             if inward > 128 and ds <= self.cfg.lane_offset and dt < r:
@@ -1004,6 +1026,12 @@ class Firmware:
             if inward > 128 and dt <= self.cfg.lane_offset and ds < r:
                 return False
         return True
+
+    def _on_row_line(self):
+        # near enough a row's line that my disc clears the crop rows beside it
+        # (moving along the rows between two of them would drive into a crop row)
+        d = self.t - self.plm.row_t(self.plm.row_of_t(self.t))
+        return (d if d >= 0 else -d) < (self.plm.spacing >> 1) - self.cfg.radius - 50
 
     def _stopped(self):
         code = self.stop_code_next
@@ -1045,7 +1073,29 @@ class Firmware:
         m.jl = self.last_row
         m.state = self.state
         m.tm = self._tm()
+        self._echo()
         n = encode_into(m, self.txbuf)
         if n:
             self.hal.radio.send(self.txbuf, n)
             self.counters.frames_tx += 1
+
+    def _echo(self):
+        # Echo one peer whose posted claim I heard (in turn, when several
+        # have one): it is granted only once all who could contest it did.
+        m = self.me
+        m.echo = m.echo_robot = m.echo_seq = 0
+        j = self.echo_i
+        for _ in range(self.peers.n):
+            j = j + 1 if j + 1 < self.peers.n else 0
+            if self._posted(j):
+                m.echo = 1
+                m.echo_robot = self.peers.its[j].robot
+                m.echo_seq = self.peers.its[j].seq
+                self.echo_i = j
+                return
+
+    def _posted(self, j):
+        # peer j has a claim posted (not in use yet), and I hear it
+        it = self.peers.its[j]
+        return (it.sides and not it.held
+                and not self.peers.silent(j, self.now, self.cfg.peer_timeout_ms))

@@ -75,7 +75,8 @@ def _parser():
     c.add_argument("--targets", type=int, help="number of random targets (overrides the scenario)")
     c.add_argument("--faults", help="comma-separated fault kinds to draw from (default: all "
                                     "this machine can inject)")
-    c.add_argument("--intensity", choices=("low", "medium", "high"), default="medium")
+    c.add_argument("--intensity", choices=("low", "medium", "high", "extreme"), default="medium",
+                   help="high: inside the safety envelope (README); extreme: beyond it")
     c.add_argument("--method", default="itinerary", help="method of every run")
     c.add_argument("--max-time", type=float, metavar="S",
                    help="seconds of sim time before a run is stopped (overrides [timing] max_time)")

@@ -440,6 +440,9 @@ def _build(raw, ctx, source, default_name, *, robots=None, targets=None, seed=No
     rows = _int(ctx, S, "rows", val(S, "rows"))
     if rows < 1:
         raise ctx.err(S, "rows", rows, "must be >= 1")
+    if rows > 254:
+        # rows and headland lane cells go on the air as one byte each
+        raise ctx.err(S, "rows", rows, "must be <= 254 (the itinerary frame's row numbers)")
     headland = _num(ctx, S, "headland", val(S, "headland"))
     if headland < 0:
         raise ctx.err(S, "headland", headland, "must be >= 0")

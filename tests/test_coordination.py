@@ -9,7 +9,6 @@ copies of /work/shared/scenarios/); the small cases are built from dicts with
 ``sim.scenario.from_dict``. A failing case names its run folder: its
 scenario.toml repeats the run with ``ridgelink run FILE --transport inproc``."""
 import math
-import multiprocessing
 import pathlib
 
 import pytest
@@ -19,6 +18,7 @@ from runs import assert_clean
 from sim.faults.checker import one_line
 from sim.running.launcher import run
 from sim.scenario import ScenarioError, builtin_names, from_dict, load
+from sim.studies.sweep import pool_context
 from test_faults_runs import track
 
 SCENARIOS = pathlib.Path(__file__).parent / "scenarios" / "coordination"
@@ -66,7 +66,8 @@ def check(s, out=None):
 def check_all(jobs, workers=2):
     """Run {label: (scenario, out)} on both cores; every run must be clean."""
     labels = list(jobs)
-    with multiprocessing.get_context("fork").Pool(workers) as pool:
+    # (not fork: this process may have run Zenoh sessions, see pool_context)
+    with pool_context().Pool(workers) as pool:
         results = pool.map(execute, [jobs[k] for k in labels], chunksize=1)
     bad = []
     for label, s in zip(labels, results):
@@ -177,18 +178,78 @@ def test_sixteen_robots_on_forty_rows(tmp_path):
 @pytest.mark.slow
 def test_thirty_two_robots_on_sixty_four_rows(tmp_path):
     # Each robot keeps the 16 nearest of its 31 peers (evicting the farthest
-    # when a nearer one is heard). Safe; not yet live: claims of robots
-    # beyond the nearest 16 are not seen, and some runs of this size still
-    # stall (README, Known limitations), so completion is not asserted here.
+    # when a nearer one is heard), and asks for echoes only from the peers
+    # that surely keep it (nearer than half its table's reach): safe and
+    # complete.
     sc = scenario("paper-64-rows-32-robots.toml")
     assert (sc.robots.count, sc.field.rows) == (32, 64)
     s = execute((sc, tmp_path))
-    assert s["collisions"] == 0 and s["crop_damage"] == 0, describe(s, tmp_path)
-    assert s["verdict"]["safe"], describe(s, tmp_path)
-    assert s["targets_sprayed"] >= 0.8 * s["targets_total"], describe(s, tmp_path)
+    check(s, tmp_path)
 
 
-# ---------------------------------------------------------------- 8. property
+# ---------------------------------------------------------------- 8. partitions, dead robots
+
+def faulted(seed, faults, transport="inproc"):
+    sc = load("paper", seed=seed)
+    sc.add_faults(list(faults))
+    return sc, transport
+
+
+PARTITIONS = {
+    # chaos run 125 of 2026-12-15 (a collision under the time-based grant):
+    # two overlapping partitions cut robot 1 off for 61 s
+    "chaos-125": faulted(126, ["partition at=365.2 duration=35.4 groups=2,3/0,1",
+                               "gnss_stuck at=396 duration=7.4 robots=0,1,2",
+                               "corrupt at=225.4 duration=44.1 p=0.214",
+                               "partition at=382 duration=44.5 groups=1/0,2,3"]),
+    # cut-offs inside the envelope, each while robots change rows
+    "halves": faulted(2, ["partition at=40 duration=25 groups=0,1/2,3",
+                          "partition at=150 duration=25 groups=0,2/1,3"]),
+    "one-alone": faulted(3, ["partition at=90 duration=28 groups=3/0,1,2",
+                             "radio_off at=200 duration=20 robots=1 direction=rx"]),
+    "deaf-and-late": faulted(4, ["radio_off at=30 duration=25 robots=0 direction=tx",
+                                 "delay at=100 duration=120 delay=1.0 jitter=0.5"]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(PARTITIONS))
+def test_partitions(name, tmp_path):
+    # A robot that is not heard gets no echo and claims nothing new; robots
+    # cut off from each other finish the moves they hold and wait.
+    sc, transport = PARTITIONS[name]
+    s = run(sc, "itinerary", str(tmp_path), transport=transport, picture=False)
+    assert s["verdict"]["safe"] and s["verdict"]["live"], describe(s, tmp_path)
+    check(s, tmp_path)
+
+
+DEAD = {
+    # chaos runs 127 and 54 of 2026-12-15 (stalled behind the dead robots)
+    "dead-in-a-row": faulted(128, ["kill at=202.2 robots=3",
+                                   "duplicate at=289.6 duration=34.4 robots=0,1 p=0.238",
+                                   "partition at=226.2 duration=15.3 groups=0,2,3/1",
+                                   "gnss_degraded at=388.2 duration=18.8 quality=float",
+                                   "range at=308.9 duration=50.6 range=4.67"], "zenoh"),
+    "dead-at-a-row-end": faulted(55, ["duplicate at=385.5 duration=59.9 p=0.228",
+                                      "gnss_noise at=123.7 duration=14.3 robots=0,2 sigma=0.0233",
+                                      "kill at=131.2 robots=0", "kill at=233.9 robots=2",
+                                      "gnss_garbage at=279.8 duration=50.4 robots=0,1,2,3 p=0.458"],
+                                 "zenoh"),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(DEAD))
+def test_dead_robots_are_worked_round(name, tmp_path):
+    # Silent for gone_ms, a robot is taken for dead: its claims no longer
+    # bind, its body stays; the others finish all their own targets.
+    sc, transport = DEAD[name]
+    s = run(sc, "itinerary", str(tmp_path), transport=transport, picture=False)
+    v = s["verdict"]
+    assert v["safe"] and v["live"], describe(s, tmp_path)
+    assert not v["unexplained_unsprayed"] and v["explained_unsprayed"]
+
+
+# ---------------------------------------------------------------- 9. property
 
 @st.composite
 def small_scenarios(draw):

@@ -380,9 +380,13 @@ def _itineraries(count, seed):
         scale = 10 ** int(rng.integers(0, 10))
         it.x, it.y, it.tx, it.ty = (int(v) for v in np.clip(
             rng.integers(-scale, scale + 1, 4), -(2**30 - 1), 2**30 - 1))
-        it.jc = int(rng.integers(0, 65536))
-        it.jl = int(rng.integers(0, 65536))
+        it.jc = int(rng.integers(0, 256))
+        it.jl = int(rng.integers(0, 256))
         it.state = int(rng.integers(0, 9))
+        if rng.random() < 0.5:          # echoing a peer's claim
+            it.echo = 1
+            it.echo_robot = int(rng.integers(0, 256))
+            it.echo_seq = int(rng.integers(0, 65536))
         yield it
 
 

@@ -14,7 +14,31 @@ if ROOT not in sys.path:
 
 from firmware import itinerary as iti  # noqa: E402
 # tests/fw: shared helpers
-from test_itinerary import PARTS, claim_of, make, parts_of, values_of  # noqa: E402
+from test_itinerary import PARTS, STATE_MAX, claim_of, parts_of, state_of  # noqa: E402
+import test_itinerary as _ti  # noqa: E402
+
+
+def make(v):
+    """An Itinerary from the 12 plain frame values (the state word among
+    them) and the claim's parts."""
+    v = list(v)
+    w = v[11] if len(v) > 11 else 0
+    if type(w) is not int or not 0 <= w <= STATE_MAX:
+        return _ti.make(v)          # (as the state: never sent)
+    it = _ti.make(v[:11] + [w & 15] + v[12:])
+    it.echo, it.echo_robot, it.echo_seq = (w >> 4) & 1, (w >> 5) & 255, (w >> 13) & 0xFFFF
+    return it
+
+
+def values_of(it):
+    """The 12 plain frame values (the state word packed) and the claim's parts."""
+    v = _ti.values_of(it)
+    return v[:11] + [state_of(it.state, it.echo, it.echo_robot, it.echo_seq)] + v[12:20]
+
+
+def state_word_ok(w):
+    # a state word as sent: the echo's parts only with its bit
+    return w < 16 or bool(w & 16)
 
 FIELDS = ("robot", "seq", "priority", "path_type", "direction",
           "x", "y", "tx", "ty", "jc", "jl", "state", "claim")
@@ -23,7 +47,7 @@ CLAIM_MAX = 2 ** 30 - 1
 # The 13 values of a frame after the version; the last is the claim word.
 RANGES = ((0, 255), (0, 65535), (0, 255), (0, 1), (0, 1),
           (-XY, XY), (-XY, XY), (-XY, XY), (-XY, XY),
-          (0, 65535), (0, 65535), (0, 255), (0, CLAIM_MAX))
+          (0, 255), (0, 255), (0, STATE_MAX), (0, CLAIM_MAX))
 # tm, held, ldir, sides, lo, hi, into, dside
 PART_RANGES = ((0, 255), (0, 1), (0, 1), (0, 3), (0, 255), (0, 255), (0, 1), (0, 1))
 ZEROS = [0] * (12 + len(PARTS))
@@ -31,7 +55,12 @@ ZEROS = [0] * (12 + len(PARTS))
 parts_st = st.tuples(*(st.integers(lo, hi) for lo, hi in PART_RANGES)).map(list)
 # the claim word drawn both whole and part by part (each part's bounds)
 claim_st = st.one_of(st.integers(0, CLAIM_MAX), parts_st.map(claim_of))
-values_st = st.tuples(*([st.integers(lo, hi) for lo, hi in RANGES[:12]] + [claim_st])).map(list)
+# the state word: a state alone, or with an echo
+state_st = st.one_of(st.integers(0, 15),
+                     st.tuples(st.integers(0, 15), st.integers(0, 255), st.integers(0, 65535))
+                     .map(lambda t: state_of(t[0], 1, t[1], t[2])))
+values_st = st.tuples(*([st.integers(lo, hi) for lo, hi in RANGES[:11]]
+                        + [state_st, claim_st])).map(list)
 
 
 def to_it(values):
@@ -81,7 +110,8 @@ def v2_frame(values12):
 
 def in_range(values):
     return len(values) == 13 and all(
-        type(v) is int and lo <= v <= hi for v, (lo, hi) in zip(values, RANGES))
+        type(v) is int and lo <= v <= hi for v, (lo, hi) in zip(values, RANGES)) and (
+        state_word_ok(values[11]))
 
 
 def unpack(data):
@@ -211,13 +241,16 @@ def test_claim_word_out_of_range_is_rejected(values, word, data):
 
 
 def test_max_and_field_sizes():
-    extreme = [255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 65535, 65535, 255, CLAIM_MAX]
-    assert len(encode(extreme)) == 47 <= iti.MAX_FRAME
+    extreme = [255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 255, 255, STATE_MAX, CLAIM_MAX]
+    assert len(encode(extreme)) == 48 == iti.MAX_FRAME
     # the largest frame from the ranges alone: header, widest of each value, CRC
     widest = 1 + size_of(iti.VERSION) + sum(max(size_of(lo), size_of(hi)) for lo, hi in RANGES) + 3
-    assert widest == 47
+    assert widest == 48
     assert len(encode([0] * 13)) == 18
-    assert len(encode(extreme[:12] + [0])) == 43
+    assert len(encode(extreme[:12] + [0])) == 44
+    # an echo takes the state word to 5 bytes (robot 0, seq 0: 1 byte)
+    assert size_of(state_of(8, 1, 0, 0)) == 1 and size_of(state_of(8, 1, 4, 0)) == 2
+    assert size_of(state_of(8, 1, 255, 0)) == 3 and size_of(state_of(8, 1, 0, 8)) == 5
     # the paper field: 4 robots, 19 rows on 16 m; x -2500..16500 mm,
     # y -12000..10000 mm; rows 0..19, lane cells 0..20 (one beyond each end)
     dom = ((0, 4), (0, 65535), (0, 4), (0, 1), (0, 1),
@@ -242,6 +275,9 @@ def test_max_and_field_sizes():
     # with hi >= 1, into or dside (bit 20 up: a uint32) each take their
     # widest encoding
     assert sizes[32] > 0.8 * sum(sizes.values()), sizes
+    # while a robot echoes a peer's claim (seq beyond 7): 4 bytes more
+    large[11] = state_of(8, 1, 4, 65535)
+    assert len(encode(large)) == 36
     # a claim word takes 5 bytes as soon as hi >= 1, lo >= 16, into or dside
     for parts in ([0, 0, 0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 16, 0, 0, 0],
                   [0, 0, 0, 0, 0, 0, 1, 0], [0, 0, 0, 0, 0, 0, 0, 1]):
@@ -291,9 +327,13 @@ def mutate(rng, frame):
 
 def random_values(rng):
     out = []
-    for lo, hi in RANGES[:12]:
+    for lo, hi in RANGES[:11]:
         r = rng.random()
         out.append(lo if r < 0.1 else hi if r < 0.2 else rng.randint(lo, hi))
+    r = rng.random()
+    st_ = rng.randint(0, 15)
+    out.append(STATE_MAX if r < 0.1 else st_ if r < 0.5 else
+               state_of(st_, 1, rng.randint(0, 255), rng.randint(0, 65535)))
     parts = []
     for lo, hi in PART_RANGES:
         r = rng.random()
@@ -503,12 +543,15 @@ from firmware import itinerary as iti
 from firmware.crc import crc16
 
 XY = 0x3fffffff
-ext = ([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 65535, 65535, 255, 255, 1, 1, 3, 255, 255, 1, 1],
-       [0, 0, 0, 0, 0, XY, -XY, XY, -XY, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
-       [1, 2, 3, 0, 1, 16000, -9000, -129, 65536, 4, 5, 6, 200, 0, 1, 2, 5, 200, 0, 1])
+ext = ([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 255, 255, 15, 255, 1, 1, 3, 255, 255, 1, 1,
+        1, 255, 65535],
+       [0, 0, 0, 0, 0, XY, -XY, XY, -XY, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
+       [1, 2, 3, 0, 1, 16000, -9000, -129, 65536, 4, 5, 6, 200, 0, 1, 2, 5, 200, 0, 1,
+        1, 7, 300])
 names = ("robot", "seq", "priority", "path_type", "direction",
          "x", "y", "tx", "ty", "jc", "jl", "state",
-         "tm", "held", "ldir", "sides", "lo", "hi", "into", "dside")
+         "tm", "held", "ldir", "sides", "lo", "hi", "into", "dside",
+         "echo", "echo_robot", "echo_seq")
 srcs = []
 for vals in ext:
     it = iti.Itinerary()
@@ -523,15 +566,15 @@ bad = []
 tails = (b"\xce\x40\x00\x00\x00", b"\xce\xff\xff\xff\xff", b"\xd2\x80\x00\x00\x00",
          b"\xd2\x7f\xff\xff\xff", b"\xd2\xc0\x00\x00\x00")
 for tail in tails:
-    for f in (bytes([0x9f, 3, 0, 0, 0, 0, 0]) + tail + bytes(7),
-              bytes([0x9f, 3]) + bytes(12) + tail):
+    for f in (bytes([0x9f, 4, 0, 0, 0, 0, 0]) + tail + bytes(7),
+              bytes([0x9f, 4]) + bytes(12) + tail):
         f = bytearray(f + b"\xcd\x00\x00")
         c = crc16(f, 0, len(f) - 2)         # sealed: the parser must refuse it
         f[-2] = c >> 8
         f[-1] = c & 0xff
         bad.append(bytes(f))
 # the widest claim word (2**30 - 1) as int32 is in range: taken
-okw = bytearray(bytes([0x9f, 3]) + bytes(12) + b"\xd2\x3f\xff\xff\xff\xcd\x00\x00")
+okw = bytearray(bytes([0x9f, 4]) + bytes(12) + b"\xd2\x3f\xff\xff\xff\xcd\x00\x00")
 c = crc16(okw, 0, len(okw) - 2)
 okw[-2] = c >> 8
 okw[-1] = c & 0xff
@@ -613,9 +656,9 @@ def test_round_trip_on_32bit_wasi_micropython_heap_locked():
     # rt: 303 times each of 3 sources; the wide claim word (acc) 302 times;
     # each of the 10 bad frames 302 times
     assert int(f[4]) == 3 * 303 + 302 and int(f[5]) == 10 * 302, lines[0]
-    third = [1, 2, 3, 0, 1, 16000, -9000, -129, 65536, 4, 5, 6,
+    third = [1, 2, 3, 0, 1, 16000, -9000, -129, 65536, 4, 5, state_of(6, 1, 7, 300),
              claim_of([200, 0, 1, 2, 5, 200, 0, 1])]
-    assert f[6:9] == ["47", str(len(encode([0, 0, 0, 0, 0, XY, -XY, XY, -XY, 0, 0, 0, 0]))),
+    assert f[6:9] == ["48", str(len(encode([0, 0, 0, 0, 0, XY, -XY, XY, -XY, 0, 0, 0, 0]))),
                       str(len(encode(third)))], lines[0]
-    assert f[6:9] == ["47", "34", "32"], lines[0]
+    assert f[6:9] == ["48", "34", "36"], lines[0]
     assert f[9:12] == ["3", "10", "True"], lines[0]

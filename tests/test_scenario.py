@@ -239,6 +239,7 @@ BAD = [
     ("a1-type", "[field]\na1 = [1.0]", "a1"),
     ("rows-zero", "[field]\nrows = 0", "rows"),
     ("rows-float", "[field]\nrows = 19.0", "rows"),
+    ("rows-too-many", "[field]\nrows = 255", "rows"),
     ("headland-neg", "[field]\nheadland = -1.0", "headland"),
     ("headland-narrow", "[field]\nheadland = 0.7", "headland"),
     ("lat", "[field]\norigin = [89.5, 0.0]", "origin"),

@@ -20,7 +20,8 @@ sys.path.append('/input/fw')
 import alloc_check
 rec = alloc_check.load('/input/rec')
 cfg = alloc_check.subject_config(alloc_check.%s())
-fw, allocated, frames, ok, same = alloc_check.measure_replay(cfg, rec, collect=False)
+fw, allocated, frames, ok, same = alloc_check.measure_replay(
+    cfg, rec, *alloc_check.WINDOWS['%s'], collect=False)
 print("RESULT", allocated, frames, ok, same, fw.peers.n, fw.counters.replans,
       fw.counters.frames_rx, sys.maxsize)
 """
@@ -29,14 +30,14 @@ print("RESULT", allocated, frames, ok, same, fw.peers.n, fw.counters.replans,
 @pytest.mark.micropython
 @pytest.mark.parametrize("case", ["paper_case", "km_case"])
 def test_tick_on_32bit_micropython(case, tmp_path):
-    _, rec = alloc_check.record(getattr(alloc_check, case)(), 280)
+    _, rec = alloc_check.record(getattr(alloc_check, case)(), sum(alloc_check.WINDOWS[case]))
     for d in ("firmware", "sim"):
         shutil.copytree(ROOT / d, tmp_path / d, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copytree(ROOT / "tests" / "fw", tmp_path / "fw",
                     ignore=shutil.ignore_patterns("__pycache__"))
     (tmp_path / "rec").mkdir()
     alloc_check.save(rec, str(tmp_path / "rec"))
-    r = run_wasi(CODE % case, timeout=300, root=tmp_path)
+    r = run_wasi(CODE % (case, case), timeout=300, root=tmp_path)
     line = [l for l in r.stdout.splitlines() if l.startswith("RESULT")]
     assert line, r.stdout + r.stderr
     allocated, frames, ok, same, peers, replans, rx, maxsize = line[0].split()[1:]

@@ -4,9 +4,18 @@ seeded nemesis, judged by the checker.
 Run r uses the scenario seed S + r. It first runs fault-free (in-process,
 lockstep) for the baseline makespan T0, then draws its schedule from
 numpy.random.default_rng([S, r]): a few overlapping faults (low 1-2,
-medium 2-3, high 3-5), kinds from the allowed list, each starting within
-the first 80 % of T0, with parameters and durations by intensity; every
-fault ends before max_time unless it is a kill. The faulted run goes
+medium 2-3, high 3-5, extreme 4-6), kinds from the allowed list, each
+starting within the first 80 % of T0, with parameters and durations by
+intensity; every fault ends before max_time unless it is a kill.
+
+`high` stays inside the safety envelope the firmware is designed for (the
+README, "Coordination between the rows"): a robot cut off from the others
+(partition, radio off, out of range, disconnected, paused) for less than
+`Config.gone_ms` at a time (cut-offs do not overlap), GNSS errors within
+5 cm, and no robot restarted in a run where one dies (a rebooted robot has
+never heard the dead one). `extreme` goes beyond it: longer and
+overlapping cut-offs, larger GNSS errors, longer delays, kills with
+restarts. The faulted run goes
 in-process where every kind allows it, else as robot processes over Zenoh;
 both lockstep, so a run repeats byte for byte from its printed command.
 
@@ -34,36 +43,49 @@ from sim.faults.checker import passed
 from sim.faults.schedule import GNSS, PROCESS, RADIO, TRANSPORT, needs_zenoh
 from sim.studies.sweep import pool_context
 
-INTENSITIES = ("low", "medium", "high")
-_COUNT = {"low": (1, 2), "medium": (2, 3), "high": (3, 5)}
+INTENSITIES = ("low", "medium", "high", "extreme")
+_COUNT = {"low": (1, 2), "medium": (2, 3), "high": (3, 5), "extreme": (4, 6)}
 
 # per kind and intensity: ranges the nemesis draws from (uniform), and the
 # duration range in seconds
-_DUR = {"low": (2.0, 10.0), "medium": (5.0, 30.0), "high": (10.0, 60.0)}
+_DUR = {"low": (2.0, 10.0), "medium": (5.0, 30.0), "high": (10.0, 60.0),
+        "extreme": (20.0, 120.0)}
+# faults that cut robots off from each other while they last; inside the
+# envelope (up to high) each is shorter than the firmware's gone_ms (30 s)
+# and none overlaps another
+CUTS = ("partition", "radio_off", "range", "disconnect", "pause", "restart")
+_CUT_MAX_S = 25.0
+_CUT_GAP_S = 5.0
 _PARAMS = {
-    "loss": {"low": {"p": (0.05, 0.2)}, "medium": {"p": (0.1, 0.3)}, "high": {"p": (0.2, 0.5)}},
+    "loss": {"low": {"p": (0.05, 0.2)}, "medium": {"p": (0.1, 0.3)}, "high": {"p": (0.2, 0.5)},
+             "extreme": {"p": (0.5, 0.8)}},
     "burst": {"low": {"p_gb": (0.01, 0.05), "p_bg": (0.3, 0.6)},
               "medium": {"p_gb": (0.02, 0.1), "p_bg": (0.2, 0.5)},
-              "high": {"p_gb": (0.05, 0.2), "p_bg": (0.1, 0.3)}},
+              "high": {"p_gb": (0.05, 0.2), "p_bg": (0.1, 0.3)},
+              "extreme": {"p_gb": (0.1, 0.3), "p_bg": (0.03, 0.1)}},
     "delay": {"low": {"delay": (0.05, 0.2), "jitter": (0.0, 0.1)},
               "medium": {"delay": (0.1, 0.5), "jitter": (0.0, 0.3)},
-              "high": {"delay": (0.2, 1.0), "jitter": (0.1, 0.5)}},
-    "duplicate": {"low": {"p": (0.05, 0.2)}, "medium": {"p": (0.1, 0.4)}, "high": {"p": (0.2, 0.6)}},
-    "corrupt": {"low": {"p": (0.05, 0.2)}, "medium": {"p": (0.1, 0.4)}, "high": {"p": (0.2, 0.6)}},
+              "high": {"delay": (0.2, 1.0), "jitter": (0.1, 0.5)},
+              "extreme": {"delay": (1.0, 3.0), "jitter": (0.5, 1.5)}},
+    "duplicate": {"low": {"p": (0.05, 0.2)}, "medium": {"p": (0.1, 0.4)}, "high": {"p": (0.2, 0.6)},
+                  "extreme": {"p": (0.5, 0.9)}},
+    "corrupt": {"low": {"p": (0.05, 0.2)}, "medium": {"p": (0.1, 0.4)}, "high": {"p": (0.2, 0.6)},
+                "extreme": {"p": (0.5, 0.9)}},
     "partition": {},
     "radio_off": {},
     "range": {"low": {"range": (6.0, 10.0)}, "medium": {"range": (4.0, 8.0)},
-              "high": {"range": (3.0, 6.0)}},
+              "high": {"range": (3.0, 6.0)}, "extreme": {"range": (1.5, 3.0)}},
     "gnss_off": {},
     "gnss_stuck": {},
     "gnss_wrong": {"low": {"offset": (0.01, 0.03)}, "medium": {"offset": (0.02, 0.05)},
-                   "high": {"offset": (0.03, 0.08)}},
+                   "high": {"offset": (0.02, 0.05)}, "extreme": {"offset": (0.05, 0.15)}},
     "gnss_degraded": {},
     "gnss_noise": {"low": {"sigma": (0.005, 0.015)}, "medium": {"sigma": (0.01, 0.03)},
-                   "high": {"sigma": (0.02, 0.05)}},
-    "gnss_garbage": {"low": {"p": (0.05, 0.2)}, "medium": {"p": (0.1, 0.4)}, "high": {"p": (0.2, 0.6)}},
+                   "high": {"sigma": (0.02, 0.05)}, "extreme": {"sigma": (0.05, 0.1)}},
+    "gnss_garbage": {"low": {"p": (0.05, 0.2)}, "medium": {"p": (0.1, 0.4)}, "high": {"p": (0.2, 0.6)},
+                     "extreme": {"p": (0.5, 0.9)}},
     "gnss_slow": {"low": {"rate": (4.0, 8.0)}, "medium": {"rate": (2.0, 5.0)},
-                  "high": {"rate": (1.0, 3.0)}},
+                  "high": {"rate": (1.0, 3.0)}, "extreme": {"rate": (0.5, 1.5)}},
 }
 # GNSS and process outages are short: a robot without its position stops
 _SHORT = {"gnss_off": 0.3, "gnss_stuck": 0.2, "gnss_degraded": 0.5, "pause": 0.3,
@@ -93,9 +115,12 @@ def draw_schedule(rng, kinds, intensity, n_robots, baseline_s, max_time_s):
     """A list of --fault SPEC strings."""
     lo, hi = _COUNT[intensity]
     k = int(rng.integers(lo, hi + 1))
+    inside = intensity != "extreme"        # inside the safety envelope
     # every fault starts and (but a kill) ends at least a second before max_time
     horizon = min(max(5.0, 0.8 * (baseline_s or max_time_s / 2)), max_time_s - 1.5)
     specs = []
+    cuts = []                              # (start, end) of the cut-offs drawn
+    drawn = []
     for _ in range(k):
         kind = kinds[int(rng.integers(len(kinds)))]
         at = round(float(rng.uniform(0.0, max(0.0, horizon))), 1)
@@ -104,6 +129,15 @@ def draw_schedule(rng, kinds, intensity, n_robots, baseline_s, max_time_s):
         dur = min(max(0.5, dur), round(max_time_s - at - 1.0, 1))
         if dur <= 0:
             continue
+        if inside and ({kind} | set(drawn)) >= {"kill", "restart"}:
+            continue                       # a reboot after a death: beyond the envelope
+        if inside and kind in CUTS:
+            dur = min(dur, _CUT_MAX_S)
+            at = _after_cuts(cuts, at, dur)
+            if at is None or at > horizon:
+                continue
+            cuts.append((at, at + dur))
+        drawn.append(kind)
         words = [kind, "at=%g" % at]
         if kind != "kill":
             words.append("duration=%g" % dur)
@@ -128,7 +162,7 @@ def draw_schedule(rng, kinds, intensity, n_robots, baseline_s, max_time_s):
             else:
                 words.append("%s=%.3g" % (key, val))
         if kind == "burst":
-            words += ["loss_good=0", "loss_bad=%.2g" % {"low": 0.5, "medium": 0.8, "high": 1.0}[intensity]]
+            words += ["loss_good=0", "loss_bad=%.2g" % {"low": 0.5, "medium": 0.8, "high": 1.0, "extreme": 1.0}[intensity]]
         if kind == "radio_off":
             words.append("direction=%s" % ("tx", "rx", "both")[int(rng.integers(3))])
         if kind == "gnss_degraded":
@@ -136,6 +170,18 @@ def draw_schedule(rng, kinds, intensity, n_robots, baseline_s, max_time_s):
             words.append("quality=%s" % q[int(rng.integers(3 if intensity != "low" else 2))])
         specs.append(" ".join(words))
     return specs
+
+
+def _after_cuts(cuts, at, dur):
+    # the first start >= at where [at, at + dur] keeps _CUT_GAP_S from every
+    # cut-off drawn before (robots hear each other again in between)
+    at = round(at, 1)
+    for _ in range(len(cuts) + 1):
+        clash = [e for s, e in cuts if at < e + _CUT_GAP_S and s < at + dur + _CUT_GAP_S]
+        if not clash:
+            return at
+        at = round(max(clash) + _CUT_GAP_S, 1)
+    return None
 
 
 def replay_command(spec, out="replay"):

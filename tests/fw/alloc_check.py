@@ -21,6 +21,13 @@ def paper_case():
     return (PointLineMap((0, -9000), (16000, -9000), 1000, 19), 0, 16000)
 
 
+# measured ticks per case (warm-up, measured, under heap_lock): on the paper
+# field the window holds the subject's claim for its second row (posted,
+# echoed, granted), its echoes of the peers' claims, and its second spray
+# with the NVS record's write
+WINDOWS = {"paper_case": (420, 220, 20), "km_case": (60, 200, 20)}
+
+
 def km_case():
     # rows 1 km long, far from A1's x: big coordinates and distances
     return (PointLineMap((-400000, -9000), (600000, -9000), 1000, 19), -400000, 1000000)

@@ -1,4 +1,5 @@
-# The tick allocates nothing in steady state: 200 ticks with 3 peers, counted
+# The tick allocates nothing in steady state: 200+ ticks with 3 peers (the
+# windows in alloc_check.WINDOWS: the paper one holds a claim and echoes), counted
 # with gc.mem_alloc() and micropython.mem_total() (which also catches
 # heap-allocated bytecode frames), then 20 more under heap_lock(). On the
 # paper field a spray completes inside the measured ticks, so the NVS
@@ -9,8 +10,9 @@ from alloc_check import IS_MICROPYTHON, measure, paper_case, km_case, record, Re
 from firmware.robot import Firmware
 
 
-def _check(case, writes):
-    fw, allocated, frames, locked_ok, same = measure(case)
+def _check(name, writes):
+    fw, allocated, frames, locked_ok, same = measure(getattr(alloc_check, name)(),
+                                                     *alloc_check.WINDOWS[name])
     assert same, "replayed commands differ from the recorded ones"
     assert fw.peers.n == 3
     assert fw.counters.replans == 0
@@ -23,23 +25,28 @@ def _check(case, writes):
 
 def test_tick_allocates_nothing_paper_field():
     if IS_MICROPYTHON:
-        _check(paper_case(), 1)
+        _check("paper_case", 2)
 
 
 def test_tick_allocates_nothing_km_rows():
     if IS_MICROPYTHON:
-        _check(km_case(), 0)
+        _check("km_case", 0)
 
 
 def test_replay_reproduces_the_run():
-    recorded, rec = record(paper_case(), 300)
+    warm, n, locked = alloc_check.WINDOWS["paper_case"]
+    ticks = warm + n + locked
+    recorded, rec = record(paper_case(), ticks)
     hal = ReplayHal(rec)
     fw = Firmware(recorded.cfg, hal)
-    replay(fw, hal, 0, 300)
+    replay(fw, hal, 0, ticks)
     m = hal.motors
-    assert [(m.vx[k], m.vy[k], m.spray[k]) for k in range(300)] == rec.cmd
+    assert [(m.vx[k], m.vy[k], m.spray[k]) for k in range(ticks)] == rec.cmd
     assert fw.peers.n == 3
     assert fw.x == recorded.x and fw.y == recorded.y
-    # the spray completed at tick 256 is on record, inside the measured window
-    assert [k for k in range(300) if m.spray[k]][-1] == 256
-    assert hal.nvs.writes == 1 and fw.counters.nvs_writes == 1
+    # the second spray ends inside the measured window (its NVS write too)
+    last = [k for k in range(ticks) if m.spray[k]][-1]
+    assert warm < last < warm + n
+    assert hal.nvs.writes == 2 and fw.counters.nvs_writes == 2
+    # and the subject's claim for its second row was granted there
+    assert fw.counters.claims == 2

@@ -125,20 +125,44 @@ def test_fig14_three_robots_two_detours():
 
 def test_silent_robot_keeps_its_row_blocked():
     w = World()
-    quiet = w.add(0, 0, [(8000, y(5))], (A_GARAGE, y(5)))
-    other = w.add(1, 1, [(4000, y(5))], (B_GARAGE, y(5)), start_ms=6000)
-    # `quiet` goes silent once it is working in row 5 and stays silent after
-    # it has left the row and gone home
+    # (a cut-off shorter than gone_ms: inside the envelope)
+    quiet = w.add(0, 0, [(8000, y(5))], (A_GARAGE, y(5)), gone_ms=300000)
+    other = w.add(1, 1, [(4000, y(5))], (B_GARAGE, y(5)), start_ms=2000, gone_ms=300000)
+    # `quiet` goes silent once it is working in row 5 (it still hears;
+    # `other` heard it heading for the row)
     assert w.run(60, until=lambda w: quiet.fw.path_type == 0 and quiet.fw.row == 5)
     quiet.mute = True
-    w.run(150, until=lambda w: False)
-    assert quiet.fw.state == 7                     # home, but unheard
+    w.run(20, until=lambda w: False)
     assert c(other).wait_1 >= 1
     assert all(j != 5 for log in w.in_row_log for r, j in log if r == 1)
-    # once it is heard again (at home), the row is free
+    # Unheard, it claims no way home (rule 5: nobody echoes its claim): it
+    # waits in its row's siding, beyond the gate
+    w.run(130, until=lambda w: False)
+    assert quiet.fw.state != 7 and quiet.fw.path_type == 0 and quiet.fw.row == 5
+    assert quiet.fw.s > 15000 and c(quiet).claim_wait >= 1
+    # once it is heard again, it goes home and the row is free
     quiet.mute = False
     run(w)
+    assert quiet.fw.state == 7
     assert c(other).sprayed == 1
+
+
+def test_a_dead_robot_in_a_row_is_worked_round():
+    # A robot dies in the middle of row 5 (its body stays). Once silent for
+    # gone_ms the other takes it for dead: it sprays its targets in row 5 up
+    # to the body from one end, turns back, and the rest from the other end.
+    w = World()
+    dead = w.add(0, 0, [(12000, y(5))], (A_GARAGE, y(5)))
+    other = w.add(1, 1, [(3000, y(5)), (14000, y(5))], (B_GARAGE, y(5)), start_ms=2000)
+    assert w.run(60, until=lambda w: dead.fw.path_type == 0 and dead.fw.s > 8000)
+    w.reboot(dead, after_ms=10 ** 9)               # never starts again
+    assert w.run(400, until=lambda w: other.fw.state == 7)
+    assert c(other).sprayed == 2
+    # it was in row 5 twice (once from each end), and no robot touched another
+    inside = [any(r == 1 and j == 5 for r, j in log) for log in w.in_row_log]
+    visits = sum(1 for k in range(1, len(inside)) if inside[k] and not inside[k - 1])
+    assert visits == 2 and other.fw.counters.replans >= 1
+    assert w.min_dist >= 2 * RADIUS
 
 
 def test_no_rtk_fix_stops_the_robot():

@@ -121,7 +121,62 @@ def test_silent_at_the_edge_of_range_has_left():
     assert not unlimited.away(0, 99000)
 
 
+def test_echoes_ack_my_posted_claim():
+    plm = paper_map()
+    t = PeerTable(4, 1000, robot=7, gone_ms=30000)
+    t.ms = t.mt = 0
+    t.post(500)                                   # my claim: first sent with seq 500
+    p = _peer(1, 2000)
+    assert t.update(p, 0, plm) and t.acked[0] == 0
+    p.seq, p.echo, p.echo_robot, p.echo_seq = 2, 1, 7, 499     # heard me, not the claim
+    t.update(p, 100, plm)
+    assert t.acked[0] == 0
+    p.seq, p.echo_robot, p.echo_seq = 3, 6, 520                # another robot's echo
+    t.update(p, 200, plm)
+    assert t.acked[0] == 0
+    p.seq, p.echo_robot, p.echo_seq = 4, 7, 500                # mine: acked
+    t.update(p, 300, plm)
+    assert t.acked[0] == 1
+    p.seq, p.echo = 5, 0                                       # stays acked
+    t.update(p, 400, plm)
+    assert t.acked[0] == 1
+    t.post(65535)                                 # a new claim (seq wrapping): not acked
+    assert t.acked[0] == 0
+    p.seq, p.echo, p.echo_robot, p.echo_seq = 6, 1, 7, 2       # 65535 + 3
+    t.update(p, 500, plm)
+    assert t.acked[0] == 1
+    # silent for longer than gone_ms: taken for dead
+    assert not t.gone(0, 30500) and t.gone(0, 30501)
+    assert not PeerTable(4, 1000).gone(0, 10 ** 8)             # (gone_ms 0: never)
+
+
+def test_crowd_is_the_full_tables_reach():
+    plm = paper_map()
+    t = PeerTable(3, 1000)
+    t.ms = t.mt = 0
+    for r, x in ((1, 2000), (2, 5000)):
+        t.update(_peer(r, x), 0, plm)
+    assert t.crowd() == 0x3fffffff                # room left: no bound
+    t.update(_peer(3, 8000), 0, plm)
+    assert t.crowd() == 8000 and t.cheb(t.find(2)) == 5000
+
+
 # -- behaviour -----------------------------------------------------------------------
+
+def test_an_unheard_robot_is_granted_nothing():
+    # b hears a, but a's radio does not reach b: a never echoes b's claim,
+    # so b waits in its garage; once a hears it, b goes.
+    w = World()
+    a = w.add(0, 0, [(6000, y(8))], (A_GARAGE, y(3)))
+    b = w.add(1, 1, [(8000, y(12))], (A_GARAGE, y(1)))
+    b.mute = True
+    w.run(30, until=lambda w: False)
+    assert b.fw.counters.claims == 0 and left(w, b) is None and b.fw.counters.claim_wait >= 1
+    assert a.fw.counters.claims >= 1
+    b.mute = False
+    clean(w)
+
+
 
 def test_opposite_robots_never_meet_in_a_lane():
     # Figure 2E: both start on the A side, one goes up the lane, the other

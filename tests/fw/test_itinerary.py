@@ -20,19 +20,24 @@ FIELDS = ("robot", "seq", "priority", "path_type", "direction",
 PARTS = ("tm", "held", "ldir", "sides", "lo", "hi", "into", "dside")
 SHIFTS = (0, 8, 9, 10, 12, 20, 28, 29)
 WIDTHS = (8, 1, 1, 2, 8, 8, 1, 1)
+# the echo's parts, in the state word (the 12th value) above the state
+EPARTS = ("echo", "echo_robot", "echo_seq")
+ESHIFTS = (4, 5, 13)
 # the one-bit parts: exactly the int 0 or 1 (a bool is refused)
 BITS = ("held", "ldir", "into", "dside")
-ATTRS = FIELDS + PARTS
+ATTRS = FIELDS + PARTS + EPARTS
 XY = 2 ** 30 - 1
 CLAIM_MAX = 2 ** 30 - 1
 RANGES = {
     "robot": (0, 255), "seq": (0, 65535), "priority": (0, 255),
     "path_type": (0, 1), "direction": (0, 1),
     "x": (-XY, XY), "y": (-XY, XY), "tx": (-XY, XY), "ty": (-XY, XY),
-    "jc": (0, 65535), "jl": (0, 65535), "state": (0, 255),
+    "jc": (0, 255), "jl": (0, 255), "state": (0, 15),
     "tm": (0, 255), "held": (0, 1), "ldir": (0, 1), "sides": (0, 3),
     "lo": (0, 255), "hi": (0, 255), "into": (0, 1), "dside": (0, 1),
+    "echo": (0, 1), "echo_robot": (0, 255), "echo_seq": (0, 65535),
 }
+STATE_MAX = 2 ** 29 - 1
 # Index of each element in a frame whose earlier elements are all single
 # bytes (the zero frame): header 0, version 1, robot 2, ... state 13, claim 14.
 AT = {}
@@ -43,7 +48,7 @@ X_AT = AT["x"]
 CLAIM_AT = AT["claim"]
 TAIL = 3          # the CRC element: 0xcd, high byte, low byte
 ZERO_LEN = 18     # header, 14 one-byte values, the CRC element
-MAX_LEN = 47      # every value at its widest (the claim word 5 bytes)
+MAX_LEN = 48      # every value at its widest (state and claim words 5 bytes)
 
 
 def claim_of(parts):
@@ -133,8 +138,13 @@ def sample():
 
 
 def biggest():
-    return make([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 65535, 65535, 255,
-                 255, 1, 1, 3, 255, 255, 1, 1])
+    return make([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 255, 255, 15,
+                 255, 1, 1, 3, 255, 255, 1, 1, 1, 255, 65535])
+
+
+def state_of(state, echo, robot, seq):
+    # the state word, straight from the bit layout
+    return state | (echo << ESHIFTS[0]) | (robot << ESHIFTS[1]) | (seq << ESHIFTS[2])
 
 
 ZEROS = [0] * len(ATTRS)
@@ -151,7 +161,7 @@ class Lcg:
 
 
 def test_constants():
-    assert iti.VERSION == 3 and iti.MAX_FRAME == 48
+    assert iti.VERSION == 4 and iti.MAX_FRAME == 48
     assert (iti.WORKING, iti.TRANSITION) == (0, 1)
     assert (iti.A_TO_B, iti.B_TO_A, iti.UP, iti.DOWN) == (0, 1, 0, 1)
     states = (iti.GARAGE, iti.TO_ROW, iti.IN_ROW, iti.SPRAYING, iti.WAITING,
@@ -225,17 +235,17 @@ def test_known_frame():
     # | hi 9 << 20 | into 1 << 28 | dside 1 << 29
     # = 0xc8 + 0x100 + 0x200 + 0x800 + 0x5000 + 0x900000 + 0x10000000 + 0x20000000
     expected = bytes([
-        0x9f, 0x03, 0x03, 0xcd, 0x10, 0x92, 0x07, 0x00, 0x01,
+        0x9f, 0x04, 0x03, 0xcd, 0x10, 0x92, 0x07, 0x00, 0x01,
         0xcd, 0x30, 0x39,            # x 12345
         0xd1, 0xdd, 0xc3,            # y -8765
         0xcd, 0x3e, 0x80,            # tx 16000
         0xd1, 0xdc, 0xd8,            # ty -9000
-        0x0c, 0x0b, 0x03,
+        0x0c, 0x0b, 0x03,            # jc, jl, state (no echo)
         0xce, 0x30, 0x90, 0x5b, 0xc8,  # claim 0x30905bc8
-        0xcd, 0xe9, 0x7e])           # crc 0xe97e of the 30 bytes before it
+        0xcd, 0x1b, 0x8e])           # crc 0x1b8e of the 30 bytes before it
     assert frame == expected, frame
     assert len(frame) == 32
-    assert crc_bits(expected[:-2]) == 0xe97e
+    assert crc_bits(expected[:-2]) == 0x1b8e
     assert crc_bits(frame) == 0              # a whole frame is one codeword
     assert decodes(frame) == values_of(sample())
 
@@ -298,7 +308,7 @@ def test_smallest_encoding_at_every_boundary():
 
 def test_frame_sizes():
     assert len(encode(iti.Itinerary())) == ZERO_LEN == 18
-    assert len(encode(biggest())) == MAX_LEN == 47
+    assert len(encode(biggest())) == MAX_LEN == 48
     assert MAX_LEN <= iti.MAX_FRAME
     assert len(encode(sample())) == 32
 
@@ -307,12 +317,57 @@ def test_extremes_round_trip():
     for name in ATTRS:
         lo, hi = RANGES[name]
         for v in (lo, hi, lo + 1, hi - 1, (lo + hi) // 2):
-            it = iti.Itinerary()
-            setattr(it, name, v)
-            assert decodes(encode(it)) == values_of(it), (name, v)
-            it = biggest()
-            setattr(it, name, v)
-            assert decodes(encode(it)) == values_of(it), (name, v)
+            for it in (iti.Itinerary(), biggest()):
+                setattr(it, name, v)
+                echo_consistent(it, name)
+                assert decodes(encode(it)) == values_of(it), (name, v)
+
+
+def echo_consistent(it, name):
+    # the echo's parts are sent only with the echo bit set
+    if name in EPARTS[1:]:
+        it.echo = 1
+    elif not it.echo:
+        it.echo_robot = it.echo_seq = 0
+
+
+def test_state_word():
+    z = body_of(encode(iti.Itinerary()))
+    at = AT["state"]
+    # state 0..15 in bits 0..3, echo bit 4, echo_robot 5..12, echo_seq 13..28
+    cases = (
+        ((8, 0, 0, 0), b"\x08"),
+        ((3, 1, 0, 0), b"\x13"),
+        ((0, 1, 1, 0), b"\x30"),
+        ((2, 1, 7, 0), b"\xcc\xf2"),
+        ((0, 1, 255, 0), b"\xcd\x1f\xf0"),
+        ((0, 1, 0, 1), b"\xcd\x20\x10"),
+        ((4, 1, 3, 4242), b"\xce\x02\x12\x40\x74"),
+        ((15, 1, 255, 65535), b"\xce\x1f\xff\xff\xff"),
+    )
+    for (st, e, r, q), enc in cases:
+        assert uint_enc(state_of(st, e, r, q)) == enc
+        it = iti.Itinerary()
+        it.state, it.echo, it.echo_robot, it.echo_seq = st, e, r, q
+        frame = encode(it)
+        assert frame == seal(z[:at] + enc + z[at + 1:]), (st, e, r, q, frame)
+        assert decodes(frame) == values_of(it)
+    assert state_of(15, 1, 255, 65535) == STATE_MAX
+    buf = bytearray(iti.MAX_FRAME)
+    # echo parts without the echo bit, or out of range, are never sent ...
+    for name, bad in (("echo_robot", 1), ("echo_seq", 1), ("echo", 2), ("echo", True),
+                      ("echo_robot", 256), ("echo_seq", 65536), ("echo_seq", -1),
+                      ("state", 16), ("state", -1), ("echo_robot", 1.0)):
+        it = sample()
+        setattr(it, name, bad)
+        if name != "echo" and bad != 1:
+            it.echo = 1
+        assert iti.encode_into(it, buf) == 0, (name, bad)
+    # ... nor accepted: a state word with robot or seq bits but no echo bit,
+    # or beyond 29 bits
+    for w in (32, 1 << 13, (1 << 29) - 1 - 16, 1 << 29, 2 ** 30 - 1):
+        assert decodes(seal(z[:at] + uint_enc(w) + z[at + 1:])) is None, w
+    assert decodes(seal(z[:at] + uint_enc(STATE_MAX) + z[at + 1:])) is not None
 
 
 def test_each_claim_part_lands_in_its_bits():
@@ -473,7 +528,7 @@ def test_decode_claim_word_bounds():
     )
     for enc, w in good:
         got = decodes(seal(put(z, "claim", enc)))
-        assert got == [0] * 12 + parts_of(w), (enc, got)
+        assert got == [0] * 12 + parts_of(w) + [0, 0, 0], (enc, got)
     # the top bits, part by part as the layout says (tm, held, ldir, sides,
     # lo, hi, into, dside)
     for enc, parts in (
@@ -484,7 +539,7 @@ def test_decode_claim_word_bounds():
             (b"\xce\x31\x41\x40\x00", [0, 0, 0, 0, 20, 20, 1, 1]),
             (b"\xce\x30\x90\x5b\xc8", list(SAMPLE_CLAIM)),
             (b"\xce\x3f\xff\xff\xff", [255, 1, 1, 3, 255, 255, 1, 1])):
-        assert decodes(seal(put(z, "claim", enc))) == [0] * 12 + parts, enc
+        assert decodes(seal(put(z, "claim", enc))) == [0] * 12 + parts + [0, 0, 0], enc
     bad = (
         b"\xce\x40\x00\x00\x00",          # 2**30: one beyond the 30 bits
         b"\xce\x7f\xff\xff\xff", b"\xce\x80\x00\x00\x00", b"\xce\xff\xff\xff\xff",
@@ -506,7 +561,7 @@ def test_decode_claim_word_bounds():
     g = body_of(encode(sample()))
     at = len(g) - 5                        # the sample's claim is a uint32
     assert g[at] == 0xce
-    assert decodes(seal(g[:at] + b"\xce\x3f\xff\xff\xff")) == values_of(sample())[:12] + parts_of(CLAIM_MAX)
+    assert decodes(seal(g[:at] + b"\xce\x3f\xff\xff\xff")) == values_of(sample())[:12] + parts_of(CLAIM_MAX) + [0, 0, 0]
     for enc in bad:
         assert decodes(seal(g[:at] + enc)) is None, enc
 
@@ -541,9 +596,9 @@ def test_version_2_frames_are_rejected():
         assert decodes(old) is None, old
         assert decodes(bytearray(old)) is None, old
         # neither with the new version number, nor with a 15 header
-        assert decodes(seal(old[:1] + b"\x03" + old[2:-TAIL])) is None
+        assert decodes(seal(old[:1] + b"\x04" + old[2:-TAIL])) is None
         assert decodes(seal(b"\x9f" + old[1:-TAIL])) is None
-        assert decodes(seal(b"\x9f\x03" + old[2:-TAIL])) is None
+        assert decodes(seal(b"\x9f\x04" + old[2:-TAIL])) is None
         # a new frame with the old header or the old version
         new = body_of(encode(make(values)))
         assert decodes(seal(b"\x9e" + new[1:])) is None
@@ -567,7 +622,8 @@ def test_decode_rejects_bad_frames():
         b"\xdd\x00\x00\x00\x0f" + g[1:],                 # array32
         g[:1] + b"\x01" + g[2:],                         # version 1 ...
         g[:1] + b"\x02" + g[2:],
-        g[:1] + b"\x04" + g[2:],
+        g[:1] + b"\x03" + g[2:],                         # version 3 (no echo)
+        g[:1] + b"\x05" + g[2:],
         g[:1] + b"\x00" + g[2:],
         put(z, "x", b"\xc0"),                            # nil
         put(z, "x", b"\xc3"),                            # true
@@ -584,8 +640,9 @@ def test_decode_rejects_bad_frames():
         put(z, "robot", b"\xff"),                        # robot -1
         put(z, "path_type", b"\x02"),                    # path_type 2
         put(z, "direction", b"\x02"),                    # direction 2
-        put(z, "state", b"\xcd\x01\x00"),                # state 256
-        put(z, "jc", b"\xce\x00\x01\x00\x00"),           # jc 65536
+        put(z, "state", b"\xcd\x01\x00"),                # echo parts without the echo bit
+        put(z, "state", b"\xce\x20\x00\x00\x00"),        # state word 2**29
+        put(z, "jc", b"\xcd\x01\x00"),                   # jc 256
         put(z, "claim", b"\xce\x40\x00\x00\x00"),        # claim 2**30
         put(z, "claim", b"\xff"),                        # claim -1
         z[:-1] + b"\xcd\x00",                            # claim cut in two
@@ -819,5 +876,5 @@ def test_zero_allocation():
     assert alloc1 == alloc0, (alloc0, alloc1)
     assert total1 == total0, (total0, total1)
     assert locked_ok
-    assert (n1, n2) == (47, 32)
+    assert (n1, n2) == (48, 32)
     assert values_of(dst) == values_of(src)
