@@ -45,7 +45,12 @@ def outranks(fw, i):
 
 
 def _peer_entry_dir(fw, i):
-    # A peer on a transition path enters its row from the side it is on.
+    # A peer on a transition path enters its row from the side its claimed
+    # way ends on (a crossing ends on the other side), else from the side
+    # it is on.
+    p = fw.peers.its[i]
+    if p.into and p.sides:
+        return A_TO_B if p.dside == 0 else B_TO_A
     return A_TO_B if 2 * fw.peers.s[i] < fw.plm.length else B_TO_A
 
 

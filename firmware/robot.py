@@ -799,20 +799,32 @@ class Firmware:
         if not code:
             return True
         self.stop_code_next = code
-        if code == avoid.C1A:
-            self.counters.defer_1a += 1
-        else:
-            self.counters.defer_1b += 1
         if self._k_of(self.want_row) >= len(self.paths) - 1:
             # My last row: no later row to put it behind. I work it the way
             # the other robot does, from the end it starts at (behind it, as
-            # type 2): never a wait for a row, which could be mutual.
-            self._flip_last()
+            # type 2): never a wait for a row, which could be mutual. (If
+            # that way is taken too, I wait here, claiming nothing.)
+            if self._other_way_free():
+                self._count_defer(code)
+                self._flip_last()
             return False
+        self._count_defer(code)
         self._defer(self.want_row)      # (the new next row: checked next tick)
         self._goal()
         self._claim()
         return False
+
+    def _count_defer(self, code):
+        if code == avoid.C1A:
+            self.counters.defer_1a += 1
+        else:
+            self.counters.defer_1b += 1
+
+    def _other_way_free(self):
+        self.want_dir = 1 - self.want_dir
+        code = avoid.row_conflict(self)
+        self.want_dir = 1 - self.want_dir
+        return not code
 
     def _flip_last(self):
         self.k = len(self.paths) - 1    # (the rows before it are done)
@@ -852,9 +864,12 @@ class Firmware:
             elif code:
                 # my last row, found worked the other way only now (a claim
                 # I did not hear): join it the same way, as at a gate; a
-                # wait here could be one the robot in the row waits on too
+                # wait here could be one the robot in the row waits on too.
+                # (Not if the other way is taken as well: flipping back and
+                # forth every tick would be no way out.)
                 self.stop_code_next = code
-                self._flip_last()
+                if self._other_way_free():
+                    self._flip_last()
         if k == WP_LANE:
             self._detour()
         self._aim()

@@ -93,6 +93,16 @@ def test_paper_short_radio_range(seed, tmp_path):
     check(execute((scenario("paper", seed=seed, range=4.0), tmp_path)), tmp_path)
 
 
+# ---------------------------------------------------------------- 2b. no faults at all
+
+def test_paper_seed_86_crossing_into_a_last_row(tmp_path):
+    # (chaos run 85 of 2026-12-17 stalled before its faults began) a robot
+    # crossing round the field's end into a row was taken to enter it from
+    # the side it was still on, and a robot whose last row that was flipped
+    # its direction every tick, both ways taken
+    check(execute((scenario("paper", seed=86), tmp_path)), tmp_path)
+
+
 # ---------------------------------------------------------------- 3. centred garages, noisy GNSS
 
 def test_centred_garages_noisy_gnss(tmp_path):
