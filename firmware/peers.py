@@ -126,7 +126,7 @@ class PeerTable:
         # `far`; else -1
         k = -1
         for i in range(self.n):
-            d = _cheb(self.s[i] - self.ms, self.t[i] - self.mt)
+            d = self.cheb(i)
             if d > far:
                 far = d
                 k = i
@@ -141,12 +141,7 @@ class PeerTable:
         nearer newcomer would evict it); unbounded while there is room."""
         if self.n < self.size:
             return 0x3fffffff
-        far = 0
-        for i in range(self.n):
-            d = self.cheb(i)
-            if d > far:
-                far = d
-        return far
+        return self.cheb(self._farthest(-1))
 
     def info_age(self, i, now):
         """ms since peer i's last frame was sent (arrival age + transit)."""
