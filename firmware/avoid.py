@@ -95,6 +95,28 @@ def _row_peer(fw, i):
     return NONE
 
 
+def row_waitable(fw):
+    """May I wait in my siding for row fw.want_row to be free? Yes if every
+    robot that makes it not free goes on without waiting for me: it has
+    right of way, or it has posted the claim it leaves by, or it is heard
+    working its way (not waiting). A robot waiting for a row stands still
+    and claims nothing, so in a cycle of such waits every robot would wait
+    for one that outranks it: none forms. Never for a body taken for dead."""
+    for i in range(fw.peers.n):
+        if _row_peer(fw, i) and not _goes_on(fw, i):
+            return False
+    return True
+
+
+def _goes_on(fw, i):
+    p = fw.peers
+    if p.gone(i, fw.now):
+        return False
+    if outranks(fw, i) or p.its[i].sides:
+        return True
+    return p.its[i].state != WAITING and not p.silent(i, fw.now, fw.cfg.peer_timeout_ms)
+
+
 def _blocks_entry(fw, i):
     # peer i's body stands in the way into row want_row by its entry end
     # for want_dir (in the row's end or in the lane before it)
@@ -191,12 +213,21 @@ def _in_way(fw, i):
 def _moved(fw, i):
     # Where peer i may be by now, if its news is old: _rel_at of that point,
     # `e` mm along its announced way (not beyond the point it announced).
+    if fw.peers.gone(i, fw.now):
+        return _ahead_of(fw, i, _coast(fw))     # where a dead body may stand
     e = fw.peers.info_age(i, fw.now) - fw.cfg.tick_ms
-    if e <= 0 or fw.peers.its[i].state == DONE or fw.peers.gone(i, fw.now):
-        return False            # (a dead one has not moved)
+    if e <= 0 or fw.peers.its[i].state == DONE:
+        return False
     if e > 2 * fw.cfg.peer_timeout_ms:
         e = 2 * fw.cfg.peer_timeout_ms
     return _ahead_of(fw, i, fw.cfg.speed * e // 1000)
+
+
+def _coast(fw):
+    # A dead robot's body drove on after its last frame: through that tick
+    # and its fix's age, then until its motor watchdog stopped it. It stands
+    # between its last position and this far along its announced way.
+    return fw.cfg.speed * (fw.cfg.coast_ms + 2 * fw.cfg.tick_ms) // 1000
 
 
 def _ahead_of(fw, i, e):
@@ -289,19 +320,26 @@ def _detour_need(fw, i):
     # 1 + the lane level of peer i if it is in my way, else 0
     if fw.peers.away(i, fw.now):
         return 0
-    if not _rel(fw, i):
-        return 0
-    if fw.along <= -fw.corridor or fw.along >= fw.detour_distance:
-        return 0
     if not fw.peers.silent(i, fw.now, fw.cfg.peer_timeout_ms):
         p = fw.peers.its[i]
         if p.path_type != TRANSITION or p.state == NO_FIX or not outranks(fw, i):
             return 0
         if not _oncoming(fw, i):
             return 0
-    lvl = _lane_level(fw, fw.peers.s[i])
-    # Only robots on my lane or between me and the base lane are in the
+    need = _need_at(fw, _rel(fw, i))
+    # I pass all of where it may be by now (a dead body: where it may have
+    # coasted to) before I step back
+    far = _need_at(fw, _moved(fw, i))
+    return far if far > need else need
+
+
+def _need_at(fw, near):
+    # 1 + the lane level of the point _rel_at placed, if it is in my way.
+    # Only points on my lane or between me and the base lane are in the
     # way; the lane beyond the outermost one of them is free.
+    if not near or fw.along <= -fw.corridor or fw.along >= fw.detour_distance:
+        return 0
+    lvl = _lane_level(fw, fw.ps)
     if lvl < 0 or lvl > fw.level:
         return 0
     return lvl + 1

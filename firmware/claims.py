@@ -236,11 +236,46 @@ def _first(fw, i):
 
 
 def _dist(fw, i, side):
-    # mm from peer i to my claimed cells on `side` (a lane segment)
+    # at least the mm peer i drives to my claimed cells on `side` (a lane
+    # segment), from where it was last heard
     if not _iv(fw.plm, fw.me, side):
         return 0x3fffffff
-    return hypot(fw.peers.s[i] - lane_s(fw.plm, side, fw.cfg.lane_offset),
-                 _out(fw.peers.t[i], cell_t(fw.plm, _r[0]), cell_t(fw.plm, _r[1])))
+    s = fw.peers.s[i]
+    return _reach(fw, s if side == 0 else fw.plm.length - s, fw.peers.t[i])
+
+
+def _reach(fw, u, t):
+    # At least how far a robot at (u, t) drives to my cells _r[0].._r[1]
+    # (u: mm from their side's row ends, inwards). Beside the crop it goes
+    # straight; from a row only out by its end (or the far end and all the
+    # way back); from elsewhere round the field's end before the first row
+    # or beyond the last: no robot drives across the crop rows.
+    if u <= 0:
+        return _seg(fw, u, t)
+    half = fw.plm.spacing >> 1
+    top = fw.plm.row_t(fw.plm.rows) + half
+    if -half < t < top and u <= fw.plm.length:
+        a = u + _seg(fw, 0, t)
+        b = 2 * fw.plm.length - u
+        return a if a < b else b
+    a = _round(fw, u, t, -half, 1)
+    b = _round(fw, u, t, top, 0)
+    return a if a < b else b
+
+
+def _round(fw, u, t, c, below):
+    # to the row ends' line beyond the corner at c, then to my cells (each
+    # part at least its straight distance)
+    lo = cell_t(fw.plm, _r[0])
+    hi = cell_t(fw.plm, _r[1])
+    if below:
+        return hypot(u, t - c if t > c else 0) + hypot(fw.cfg.lane_offset, lo - c if lo > c else 0)
+    return hypot(u, c - t if t < c else 0) + hypot(fw.cfg.lane_offset, c - hi if hi < c else 0)
+
+
+def _seg(fw, u, t):
+    # straight from (u, t) to my cells on the lane
+    return hypot(u + fw.cfg.lane_offset, _out(t, cell_t(fw.plm, _r[0]), cell_t(fw.plm, _r[1])))
 
 
 def _out(t, lo, hi):
@@ -269,12 +304,38 @@ def _follow(fw, i):
         return False            # (the peer's one side: the lane it is on)
     if fw.me.sides != 3:
         return (fw.me.sides == it.sides and it.ldir == fw.me.ldir
-                and _ahead(fw, i, fw.t, it.ldir) >= fw.corridor)
+                and _ahead(fw, i, fw.t, it.ldir) >= fw.corridor) or _comes_after(fw, i)
     if it.sides >> 1 == side_of(fw.plm, fw.s):
         # on my side, towards the corner (0 up for the top one, 1 down)
         return it.ldir == fw.me.ldir and _ahead(fw, i, fw.t, it.ldir) >= fw.corridor
-    # on the far side, from the corner on
-    return it.ldir != fw.me.ldir and _ahead(fw, i, _corner_t(fw), it.ldir) >= fw.corridor
+    # on the far side, from the corner on, or still in my corner's strip on
+    # its way there (its claim keeps only the far side by then)
+    if it.ldir == fw.me.ldir:
+        return False
+    if _in_my_strip(fw, fw.peers.t[i]):
+        return side_of(fw.plm, fw.peers.ts[i]) != side_of(fw.plm, fw.s)
+    return _ahead(fw, i, _corner_t(fw), it.ldir) >= fw.corridor
+
+
+def _comes_after(fw, i):
+    # Peer i comes my way along my lane from behind where I join it (on
+    # the lane, or crossing onto it round the corner behind me), so far
+    # back that I am on the lane ahead of it before it can get there, even
+    # straight at full speed from where it may be by now: it follows me
+    # (its motion check keeps it behind me, type 3), as I may follow it.
+    it = fw.peers.its[i]
+    side = fw.me.sides >> 1
+    if it.sides == 3:
+        if it.dside != side or it.ldir == fw.me.ldir:
+            return False
+    elif (it.sides != fw.me.sides or it.ldir != fw.me.ldir
+          or _ahead(fw, i, fw.t, it.ldir) > -fw.corridor):
+        return False
+    ls = lane_s(fw.plm, side, fw.cfg.lane_offset)
+    d = hypot(fw.peers.s[i] - ls, fw.peers.t[i] - fw.t)
+    d -= fw.cfg.speed * fw.peers.info_age(i, fw.now) // 1000
+    e = fw.s - ls
+    return d > (e if e >= 0 else -e) + 2 * fw.corridor + fw.first_mm
 
 
 def _ahead(fw, i, t, d):
@@ -292,6 +353,14 @@ def _in_strip(fw, t):
     # beyond the outer rows, where crossings go round the field
     half = fw.plm.spacing >> 1
     return t < -half or t > fw.plm.row_t(fw.plm.rows) + half
+
+
+def _in_my_strip(fw, t):
+    # in the strip round the corner my crossing takes
+    half = fw.plm.spacing >> 1
+    if fw.me.ldir == 0:
+        return t > fw.plm.row_t(fw.plm.rows) + half
+    return t < -half
 
 
 def _crossing_ahead(fw, i):

@@ -104,7 +104,7 @@ class Config:
                  lane_offset=None, detour_step=None, detour_distance=None,
                  fix_timeout_ms=None, arrive_mm=20, max_peers=16,
                  first_direction=None, max_delay_ms=1000, settle_ms=None,
-                 lane_claims=True, radio_range_mm=0, gone_ms=30000):
+                 lane_claims=True, radio_range_mm=0, gone_ms=30000, coast_ms=300):
         self.robot = robot
         self.priority = priority
         self.plm = plm
@@ -138,6 +138,10 @@ class Config:
         # bind and it is not asked to echo (its body stays an obstacle).
         # Cut-offs shorter than this are inside the safety envelope.
         self.gone_ms = gone_ms
+        # How long a body drives on after its firmware's last command (the
+        # motor watchdog): a dead robot's body may stand that far, plus a
+        # tick and its fix's age, beyond where its last frame put it.
+        self.coast_ms = coast_ms
         # False: no lane claims, only the fall-backs underneath them (the
         # paper's types 3 and 4 where robots meet in a lane; for tests of
         # those and for comparison)
@@ -726,7 +730,7 @@ class Firmware:
             self.state = IN_ROW
             return
         self.path_type = TRANSITION
-        dt = self.wt[i] - self.t     # the lane's direction, not a side step's
+        dt = self._lane_dt(i)        # the lane's direction, not a side step's
         if dt > self.cfg.arrive_mm:
             self.direction = UP
         elif dt < -self.cfg.arrive_mm:
@@ -800,11 +804,12 @@ class Firmware:
             return True
         self.stop_code_next = code
         if self._k_of(self.want_row) >= len(self.paths) - 1:
-            # My last row: no later row to put it behind. I work it the way
-            # the other robot does, from the end it starts at (behind it, as
-            # type 2): never a wait for a row, which could be mutual. (If
-            # that way is taken too, I wait here, claiming nothing.)
-            if self._other_way_free():
+            # My last row: no later row to put it behind. I wait here in my
+            # siding, claiming nothing, if the robots in the way will leave
+            # it without waiting for me (avoid.row_waitable); else I work it
+            # the way they do, from the end they start at (behind them, as
+            # type 2), if that way is free (else I wait here too).
+            if not avoid.row_waitable(self) and self._other_way_free():
                 self._count_defer(code)
                 self._flip_last()
             return False
@@ -886,9 +891,13 @@ class Firmware:
         return True
 
     def _dead_ahead(self, code):
-        # stopped in my row by a robot taken for dead (silent for gone_ms):
-        # it will not move, so the row is a dead end from here
-        return (code == avoid.C2 or code == avoid.HEAD_ON) and self.peers.gone(self.block_i, self.now)
+        # stopped in my row by a robot taken for dead (silent for gone_ms),
+        # in the row or where it leaves it: it will not move, so the row is
+        # a dead end from here
+        if not code or not self.peers.gone(self.block_i, self.now):
+            return False
+        return code == avoid.C2 or code == avoid.HEAD_ON or (
+            self.path_type == WORKING and claims.in_row(self))
 
     def _turn_back(self):
         # Head-on in my row with a robot that has right of way (we entered
@@ -997,7 +1006,7 @@ class Firmware:
         i = self.wi
         if i == 0 or self.ws[i - 1] != self.ws[i]:
             return
-        dt = self.wt[i] - self.t
+        dt = self._lane_dt(i)
         # Lane direction, not motion direction: who is ahead in the lane.
         self.us = 0
         self.ut = 1024 if dt >= 0 else -1024
@@ -1009,6 +1018,16 @@ class Firmware:
             self._shift(need)
         elif need < self.level:
             self._shift(need)
+
+    def _lane_dt(self, i):
+        # The way along t to waypoint i: from the waypoint before it, where
+        # I came from (overshooting it, on a late fix, or pushed past it to
+        # make room does not turn my lane direction round), else from here.
+        if i:
+            dt = self.wt[i] - self.wt[i - 1]
+            if dt > self.cfg.arrive_mm or dt < -self.cfg.arrive_mm:
+                return dt
+        return self.wt[i] - self.t
 
     def _aim(self):
         es = self.goal_s - self.s

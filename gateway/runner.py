@@ -132,7 +132,8 @@ def make_config(d):
                   speed=d["speed"], safe_distance=d["safe_distance"],
                   spray_ms=d["spray_ms"], tick_ms=d["tick_ms"], radius=d["radius"],
                   headland=d["headland"], peer_timeout_ms=d["peer_timeout_ms"],
-                  avoid=d["method"] != "none", radio_range_mm=d.get("radio_range_mm", 0))
+                  avoid=d["method"] != "none", radio_range_mm=d.get("radio_range_mm", 0),
+                  coast_ms=d.get("coast_ms", 300))
 
 
 def firmware_class(method):

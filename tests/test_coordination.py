@@ -232,6 +232,18 @@ def test_partitions(name, tmp_path):
     check(s, tmp_path)
 
 
+def test_slow_fixes_at_a_lane_corner(tmp_path):
+    # chaos run 114 of 2026-12-17: three robots follow each other down the
+    # A lane to row 1 on slow fixes; the front one overshoots the corner,
+    # took the lane to run the other way and detoured out of its follower's
+    # way, which took it for an obstacle: a 400 s standoff at the corner
+    sc, _ = faulted(115, ["gnss_slow at=7.2 duration=36.2 robots=0,2,3 rate=1.71",
+                          "partition at=459.6 duration=23.2 groups=3/0,1,2"])
+    s = run(sc, "itinerary", str(tmp_path), picture=False)
+    assert s["verdict"]["safe"] and s["verdict"]["live"], describe(s, tmp_path)
+    assert s["makespan_s"] < 800, describe(s, tmp_path)
+
+
 DEAD = {
     # chaos runs 127 and 54 of 2026-12-15 (stalled behind the dead robots)
     "dead-in-a-row": faulted(128, ["kill at=202.2 robots=3",
@@ -244,6 +256,13 @@ DEAD = {
                                       "kill at=131.2 robots=0", "kill at=233.9 robots=2",
                                       "gnss_garbage at=279.8 duration=50.4 robots=0,1,2,3 p=0.458"],
                                  "zenoh"),
+    # chaos run 94 of 2026-12-17: killed while paused, the body coasted on
+    # past where its last frame put it (the motor watchdog); a detour back
+    # into the lane grazed it, and the robot in the row it blocks stalled
+    "dead-on-the-lane": faulted(95, ["range at=130.8 duration=25 robots=1,2,3 range=4.43",
+                                     "delay at=26.9 duration=54.2 robots=0,1 delay=0.726 jitter=0.431",
+                                     "kill at=233.8 robots=0",
+                                     "pause at=231.3 duration=11.9 robots=0,1,2,3"], "zenoh"),
 }
 
 
@@ -256,7 +275,9 @@ def test_dead_robots_are_worked_round(name, tmp_path):
     s = run(sc, "itinerary", str(tmp_path), transport=transport, picture=False)
     v = s["verdict"]
     assert v["safe"] and v["live"], describe(s, tmp_path)
-    assert not v["unexplained_unsprayed"] and v["explained_unsprayed"]
+    assert not v["unexplained_unsprayed"]
+    # what the dead robots left is put down to them
+    assert (s["targets_sprayed"] == s["targets_total"]) != bool(v["explained_unsprayed"])
 
 
 # ---------------------------------------------------------------- 9. property

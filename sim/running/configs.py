@@ -37,5 +37,7 @@ def robot_configs(sc, method):
             "peer_timeout_ms": max(1000, 10 * _mm(tm.tick)),
             # the range the radio is built for (0: the field is in range)
             "radio_range_mm": _mm(sc.radio.range),
+            # the motor watchdog: how far a dead robot's body may coast
+            "coast_ms": _mm(r.cmd_timeout),
         })
     return out

@@ -165,6 +165,23 @@ def test_a_dead_robot_in_a_row_is_worked_round():
     assert w.min_dist >= 2 * RADIUS
 
 
+def test_a_dead_body_that_coasted_is_passed_clear():
+    # A robot dies on the lane; its motors drive on for the watchdog's
+    # 300 ms, past where its last frame put it. The robot behind it detours
+    # round all of where the body may stand (chaos run 94 of 2026-12-17:
+    # stepping back into the lane 0.5 m past the true body).
+    w = World()
+    dead = w.add(0, 0, [(4000, y(12))], (A_GARAGE, y(2)))
+    other = w.add(1, 1, [(6000, y(14))], (A_GARAGE, y(1)), start_ms=3000)
+    assert w.run(100, until=lambda w: dead.fw.path_type == 1 and dead.fw.t > 6000
+                 and dead.fw.s < 0)
+    w.reboot(dead, after_ms=10 ** 9, coast_ms=300)
+    assert w.run(400, until=lambda w: other.fw.state == 7)
+    assert dead.y - dead.boots[-1][2] > 100         # it coasted on
+    assert c(other).sprayed == 1 and c(other).detour_4 >= 1
+    assert w.min_dist >= 2 * RADIUS + 100
+
+
 def test_no_rtk_fix_stops_the_robot():
     w = World()
     b = w.add(0, 0, [(8000, y(5))], (A_GARAGE, y(5)))

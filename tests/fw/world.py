@@ -98,6 +98,7 @@ class Body:
         self.sprays = []           # completed spray runs: (x, y, ms)
         self.spray_ms = 0          # the current run so far
         self.boots = [(0, x, y)]   # (ms, x, y) of each firmware start
+        self.coast = (0, 0, 0)     # (vx, vy, until ms): driving on after a death
 
 
 class World:
@@ -125,11 +126,15 @@ class World:
         self.bodies.append(b)
         return b
 
-    def reboot(self, b, after_ms=0, keep_nvs=True):
+    def reboot(self, b, after_ms=0, keep_nvs=True, coast_ms=0):
         """b's firmware dies now; a new one with the same configuration
-        starts after_ms later where the body stands (it stops meanwhile).
-        keep_nvs: the new one finds the NVS as the old one left it, else
-        the store is new and empty (a body without one stays without)."""
+        starts after_ms later where the body stands (it stops meanwhile,
+        after driving on for coast_ms on the last command: the motor
+        watchdog). keep_nvs: the new one finds the NVS as the old one left
+        it, else the store is new and empty (a body without one stays
+        without)."""
+        m = b.hal.motors
+        b.coast = (m.vx, m.vy, self.now + coast_ms)
         nvs = getattr(b.hal, "nvs", None)
         if nvs is not None and not keep_nvs:
             nvs = Nvs()
@@ -178,10 +183,12 @@ class World:
 
     def _move(self, b):
         # Turn in place towards the commanded direction, then drive.
-        m = b.hal.motors
-        if m.vx == 0 and m.vy == 0:
+        vx, vy = b.hal.motors.vx, b.hal.motors.vy
+        if self.now < b.coast[2]:
+            vx, vy = b.coast[0], b.coast[1]
+        if vx == 0 and vy == 0:
             return
-        want = math.atan2(m.vy, m.vx)
+        want = math.atan2(vy, vx)
         if b.heading is None or self.turn <= 0:
             b.heading = want
         err = (want - b.heading + math.pi) % (2 * math.pi) - math.pi
@@ -189,8 +196,8 @@ class World:
             b.heading += self.turn if err > 0 else -self.turn
             return
         b.heading = want
-        b.x += m.vx * self.tick_ms / 1000.0
-        b.y += m.vy * self.tick_ms / 1000.0
+        b.x += vx * self.tick_ms / 1000.0
+        b.y += vy * self.tick_ms / 1000.0
 
     def _distances(self):
         n = len(self.bodies)
