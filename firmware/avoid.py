@@ -108,6 +108,25 @@ def row_waitable(fw):
     return True
 
 
+def row_left(fw):
+    """Is every robot that makes row fw.want_row not free for me leaving it:
+    done in it, with the claim it leaves by posted? (Without lane claims it
+    would be gone already: the paper's type 1a is for a row still being
+    worked.) Then I wait in my siding, claiming nothing, for it to go."""
+    for i in range(fw.peers.n):
+        if _row_peer(fw, i) and not _leaving(fw, i):
+            return False
+    return True
+
+
+def _leaving(fw, i):
+    # (a claim that ends in the row is the way in, not out)
+    p = fw.peers.its[i]
+    if not p.sides or p.path_type != WORKING or p.jc != fw.want_row:
+        return False
+    return not (p.into and dest_row(fw.plm, p) == fw.want_row) and not fw.peers.gone(i, fw.now)
+
+
 def _goes_on(fw, i):
     p = fw.peers
     if p.gone(i, fw.now):

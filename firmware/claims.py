@@ -240,12 +240,14 @@ def _dist(fw, i, side):
     # segment), from where it was last heard
     if not _iv(fw.plm, fw.me, side):
         return 0x3fffffff
+    _m[0] = cell_t(fw.plm, _r[0])
+    _m[1] = cell_t(fw.plm, _r[1])
     s = fw.peers.s[i]
     return _reach(fw, s if side == 0 else fw.plm.length - s, fw.peers.t[i])
 
 
 def _reach(fw, u, t):
-    # At least how far a robot at (u, t) drives to my cells _r[0].._r[1]
+    # At least how far a robot at (u, t) drives to my lane from _m[0] to _m[1]
     # (u: mm from their side's row ends, inwards). Beside the crop it goes
     # straight; from a row only out by its end (or the far end and all the
     # way back); from elsewhere round the field's end before the first row
@@ -266,16 +268,19 @@ def _reach(fw, u, t):
 def _round(fw, u, t, c, below):
     # to the row ends' line beyond the corner at c, then to my cells (each
     # part at least its straight distance)
-    lo = cell_t(fw.plm, _r[0])
-    hi = cell_t(fw.plm, _r[1])
+    lo = _m[0]
+    hi = _m[1]
     if below:
         return hypot(u, t - c if t > c else 0) + hypot(fw.cfg.lane_offset, lo - c if lo > c else 0)
     return hypot(u, c - t if t < c else 0) + hypot(fw.cfg.lane_offset, c - hi if hi < c else 0)
 
 
 def _seg(fw, u, t):
-    # straight from (u, t) to my cells on the lane
-    return hypot(u + fw.cfg.lane_offset, _out(t, cell_t(fw.plm, _r[0]), cell_t(fw.plm, _r[1])))
+    # straight from (u, t) to my lane from _m[0] to _m[1]
+    return hypot(u + fw.cfg.lane_offset, _out(t, _m[0], _m[1]))
+
+
+_m = [0, 0]         # the lane stretch (t, mm) _reach measures to
 
 
 def _out(t, lo, hi):
@@ -295,7 +300,14 @@ def _follow(fw, i):
         return (fw.me.sides != 3 and it.sides == fw.me.sides and it.ldir == fw.me.ldir
                 and _ahead(fw, i, fw.t, fw.me.ldir) <= -fw.corridor)
     if _in_crop_s(fw, fw.peers.s[i]) and not _in_strip(fw, fw.peers.t[i]):
-        return False            # not on a lane yet: it may come out anywhere
+        # Not on a lane: one turning into its row ahead of me is left
+        # behind as on the lane; one coming out may come out any time, so
+        # only behind me, late enough.
+        if fw.me.sides == 3 or it.sides == 3 or it.sides != fw.me.sides:
+            return False
+        if _entering(fw, i):
+            return it.ldir == fw.me.ldir and _ahead(fw, i, fw.t, it.ldir) >= fw.corridor
+        return _comes_after(fw, i)
     if it.sides == 3:
         # (ldir names the corner; the same way round it: to the same side)
         return (fw.me.sides == 3 and it.ldir == fw.me.ldir and it.dside == fw.me.dside
@@ -319,10 +331,11 @@ def _follow(fw, i):
 
 def _comes_after(fw, i):
     # Peer i comes my way along my lane from behind where I join it (on
-    # the lane, or crossing onto it round the corner behind me), so far
-    # back that I am on the lane ahead of it before it can get there, even
-    # straight at full speed from where it may be by now: it follows me
-    # (its motion check keeps it behind me, type 3), as I may follow it.
+    # the lane, out of a row, or crossing onto it round the corner behind
+    # me), so far back that I am on the lane a corridor ahead of it before
+    # it can get there, even at full speed from where it may be by now: it
+    # follows me (its motion check keeps it behind me, type 3), as I may
+    # follow it.
     it = fw.peers.its[i]
     side = fw.me.sides >> 1
     if it.sides == 3:
@@ -331,11 +344,19 @@ def _comes_after(fw, i):
     elif (it.sides != fw.me.sides or it.ldir != fw.me.ldir
           or _ahead(fw, i, fw.t, it.ldir) > -fw.corridor):
         return False
-    ls = lane_s(fw.plm, side, fw.cfg.lane_offset)
-    d = hypot(fw.peers.s[i] - ls, fw.peers.t[i] - fw.t)
+    _m[0] = _m[1] = fw.t
+    s = fw.peers.s[i]
+    d = _reach(fw, s if side == 0 else fw.plm.length - s, fw.peers.t[i])
     d -= fw.cfg.speed * fw.peers.info_age(i, fw.now) // 1000
-    e = fw.s - ls
-    return d > (e if e >= 0 else -e) + 2 * fw.corridor + fw.first_mm
+    e = fw.s - lane_s(fw.plm, side, fw.cfg.lane_offset)
+    return d > (e if e >= 0 else -e) + fw.corridor + fw.news_mm
+
+
+def _entering(fw, i):
+    # peer i drives into the crop (its announced point lies deeper in)
+    p = fw.peers
+    d = p.ts[i] - p.s[i]
+    return d > 0 if side_of(fw.plm, p.s[i]) == 0 else d < 0
 
 
 def _ahead(fw, i, t, d):

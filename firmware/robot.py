@@ -242,6 +242,8 @@ class Firmware:
         # a claim that I am through before a peer can get there does not
         # wait for it: margin for hold-ups (claims._first)
         self.first_mm = c.speed * (c.spray_ms + 2 * c.max_delay_ms) // 1000
+        # how far a robot drives while news of me reaches it (twice the delay designed for)
+        self.news_mm = c.speed * 2 * c.max_delay_ms // 1000
         self.claim_row = 0          # the row my held claim ends in (0: garage)
         self.claim_since = 0        # when my pending claim was posted
         self.tod = -1               # GNSS time of day of the last fix (ms)
@@ -813,6 +815,8 @@ class Firmware:
                 self._count_defer(code)
                 self._flip_last()
             return False
+        if avoid.row_left(self):
+            return False                # (it leaves by the end I wait at)
         self._count_defer(code)
         self._defer(self.want_row)      # (the new next row: checked next tick)
         self._goal()
