@@ -147,6 +147,40 @@ def _blocks_entry(fw, i):
     return -(fw.cfg.lane_offset + fw.corridor) < d < fw.gate + fw.corridor
 
 
+def exit_dead(fw):
+    """Does a body taken for dead block the end of my row I leave by?"""
+    fw.want_row = fw.plm.row_of_t(fw.t)
+    fw.want_dir = B_TO_A if fw.direction == A_TO_B else A_TO_B
+    for i in range(fw.peers.n):
+        if fw.peers.gone(i, fw.now) and _blocks_entry(fw, i):
+            return True
+    return False
+
+
+def followed(fw):
+    """Is a robot behind me in my row working it my way, or on its way
+    into it behind me? (Turning back, I would meet it head-on; one working
+    it the other way I would follow out.)"""
+    row = fw.plm.row_of_t(fw.t)
+    for i in range(fw.peers.n):
+        if _behind_in(fw, i, row):
+            return True
+    return False
+
+
+def _behind_in(fw, i, row):
+    p = fw.peers
+    if p.away(i, fw.now) or p.gone(i, fw.now) or p.its[i].state == DONE:
+        return False
+    d = p.t[i] - fw.plm.row_t(row)
+    if -(fw.plm.spacing >> 1) < d < fw.plm.spacing >> 1 and 0 <= p.s[i] <= fw.plm.length:
+        if p.its[i].direction != fw.direction:
+            return False
+    elif p.its[i].jc != row:
+        return False
+    return p.s[i] < fw.s if fw.direction == A_TO_B else p.s[i] > fw.s
+
+
 def dest_row(plm, it):
     """The row the lane claim in itinerary `it` ends in (it.into is set):
     the cell at the end of its way, on the side it ends on."""

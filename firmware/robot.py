@@ -895,13 +895,20 @@ class Firmware:
         return True
 
     def _dead_ahead(self, code):
-        # stopped in my row by a robot taken for dead (silent for gone_ms),
-        # in the row or where it leaves it: it will not move, so the row is
-        # a dead end from here
-        if not code or not self.peers.gone(self.block_i, self.now):
+        # Stopped in my row by a robot taken for dead (silent for gone_ms),
+        # in the row or where I leave it, or stopped behind others with a
+        # dead body at the end I leave by: it will not move, so the row is a
+        # dead end from here. I turn back unless a robot follows me in (it
+        # is stopped behind me and turns back first, the last one first).
+        if not code:
             return False
-        return code == avoid.C2 or code == avoid.HEAD_ON or (
-            self.path_type == WORKING and claims.in_row(self))
+        inside = self.path_type == WORKING and claims.in_row(self)
+        if self.peers.gone(self.block_i, self.now):
+            if not (code == avoid.C2 or code == avoid.HEAD_ON or inside):
+                return False
+        elif not (inside and avoid.exit_dead(self)):
+            return False
+        return not avoid.followed(self)
 
     def _turn_back(self):
         # Head-on in my row with a robot that has right of way (we entered
@@ -934,6 +941,10 @@ class Firmware:
             lp.targets.reverse()
         self.k = kc
         self.counters.replans += 1
+        if self.gate <= self.s <= self.plm.length - self.gate:
+            # in my row's siding: what I held was the way on from the other
+            # end; the way out from this end is claimed anew at its gate
+            self.me.sides = self.me.held = 0
         self._build_route(lead[-1][0], lead[-1][1], lead, back, [])
         self._goal()
         self._claim()
