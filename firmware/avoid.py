@@ -283,6 +283,16 @@ def _coast(fw):
     return fw.cfg.speed * (fw.cfg.coast_ms + 2 * fw.cfg.tick_ms) // 1000
 
 
+def coast_end(fw, i):
+    """s of the farthest point a dead peer i may have coasted to."""
+    p = fw.peers
+    d = hypot(p.ts[i] - p.s[i], p.tt[i] - p.t[i])
+    if d <= fw.cfg.arrive_mm:
+        return p.s[i]
+    e = _coast(fw)
+    return p.s[i] + scale(e if e < d else d, p.ts[i] - p.s[i], d)
+
+
 def _ahead_of(fw, i, e):
     p = fw.peers
     d = hypot(p.ts[i] - p.s[i], p.tt[i] - p.t[i])

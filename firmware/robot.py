@@ -169,7 +169,9 @@ class Counters:
              "resumed", "nvs_restored", "nvs_rejected", "nvs_writes",
              # lane claims granted; waits for one in a siding; GNSS fixes
              # repeated with an old time; far peers replaced by nearer ones
-             "claims", "claim_wait", "fixes_stale", "peers_evicted")
+             "claims", "claim_wait", "fixes_stale", "peers_evicted",
+             # targets given up: a dead body stands where they are sprayed from
+             "given_up")
 
     def __init__(self):
         for name in self.NAMES:
@@ -238,6 +240,7 @@ class Firmware:
         # a claim is posted this far before the gate: an echo's round trip
         self.post_mm = c.speed * (c.settle_ms + 2 * c.tick_ms) // 1000 + self.step_mm
         self.echo_i = 0             # the peer slot I echoed last
+        self.blockers = []          # robots whose dead bodies made me give targets up
         self.way_mm = 0             # length of my claimed way (claims.way)
         # a claim that I am through before a peer can get there does not
         # wait for it: margin for hold-ups (claims._first)
@@ -253,6 +256,7 @@ class Firmware:
         self.x = self.y = self.s = self.t = 0
         self.have_pos = False
         self.fix_ms = 0
+        self.dr_s = self.dr_t = 0   # way commanded since the last fix (mm)
         self.now = 0
         # motion and claims
         self.state = GARAGE
@@ -559,6 +563,8 @@ class Firmware:
                 self._locate()
             self._control()
         self.hal.motors.command(self.vx, self.vy, self.spray)
+        if self.vx or self.vy:
+            self._reckon()
         if self.have_pos:
             self._broadcast()
 
@@ -579,7 +585,16 @@ class Firmware:
             self.t = self.plm.t_of(self.x, self.y)
             self.fix_ms = self.now
             self.have_pos = True
+            self.dr_s = self.dr_t = 0
         self.counters.nmea_rejected = self.reader.rejected
+
+    def _reckon(self):
+        # Between fixes (a slow or late receiver) the robot keeps moving on
+        # the last fix: the way commanded since then is counted, so that it
+        # brakes on its goal instead of driving past it blind. (At most: a
+        # body turning in place moves less, and stops short until the fix.)
+        self.dr_s += self._vs * self.cfg.tick_ms // 1000
+        self.dr_t += self._vt * self.cfg.tick_ms // 1000
 
     def _read_radio(self):
         c = self.counters
@@ -624,7 +639,7 @@ class Firmware:
 
     def _control(self):
         self.vx = self.vy = self.spray = 0
-        if self.state == DONE:
+        if self.state == DONE and not (self.blockers and self._revive()):
             return
         if self.listening and not self._listened():
             return
@@ -925,7 +940,15 @@ class Firmware:
         left = []
         for i in range(self.wi, len(self.wk)):
             if self.wk[i] == WP_SPRAY and self.wr[i] == j and self.wx[i] >= 0:
-                left.append(self.cfg.targets[self.wx[i]])
+                b = self._dead_on(self.ws[i], self.wt[i])
+                if b < 0:
+                    left.append(self.cfg.targets[self.wx[i]])
+                else:
+                    # no room to stand there from either end while it lies
+                    # there: given up until it is heard again (_revive)
+                    self.counters.given_up += 1
+                    if b not in self.blockers:
+                        self.blockers.append(b)
         back = B_TO_A if self.wd[self.wi] == A_TO_B else A_TO_B
         s_end = 0 if back == B_TO_A else self.plm.length
         lead = [(s_end, self.t, WP_EXIT, j),
@@ -949,6 +972,43 @@ class Firmware:
         self._goal()
         self._claim()
         return True
+
+    def _dead_on(self, s, t):
+        # The robot whose dead body leaves no room at (s, t), or -1: it
+        # stands between its last position and where it coasted to
+        # (avoid.coast_end), a corridor apart is the least I keep.
+        p = self.peers
+        c = self.corridor
+        for i in range(p.n):
+            if not p.gone(i, self.now) or p.away(i, self.now):
+                continue
+            dt = p.t[i] - t
+            if dt >= c or -dt >= c:
+                continue
+            e = avoid.coast_end(self, i)
+            lo = p.s[i] if p.s[i] < e else e
+            hi = e + p.s[i] - lo
+            if lo - c < s < hi + c:
+                return p.its[i].robot
+        return -1
+
+    def _revive(self):
+        # Home with targets given up for a dead body: if one of those robots
+        # is heard again (it was cut off, not dead), its body may have moved:
+        # out again for every target not sprayed (a new plan, as at boot).
+        p = self.peers
+        for r in self.blockers:
+            i = p.find(r)
+            if i >= 0 and not p.gone(i, self.now):
+                self.blockers = []
+                self.paths = global_path(self.plm, self._unsprayed(), self.cfg.first_direction)
+                self.k = 0
+                self.counters.replans += 1
+                self._build_route(self.gs, self.gt)
+                self.state = GARAGE
+                self.parked = True
+                return True
+        return False
 
     def _back_off(self):
         # I am stopped, and in the way of a robot with right of way: I make
@@ -1092,9 +1152,10 @@ class Firmware:
             self.stuck_ms += self.cfg.tick_ms
 
     def _drive(self):
-        # Full speed towards the goal; the last step lands on it.
-        es = self.goal_s - self.s
-        et = self.goal_t - self.t
+        # Full speed towards the goal; the last step lands on it (counted
+        # from where the way commanded since the last fix took me).
+        es = self.goal_s - self.s - self.dr_s
+        et = self.goal_t - self.t - self.dr_t
         d = hypot(es, et)
         v = self.cfg.speed
         if d < self.step_mm:

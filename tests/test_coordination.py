@@ -244,6 +244,18 @@ def test_slow_fixes_at_a_lane_corner(tmp_path):
     assert s["makespan_s"] < 800, describe(s, tmp_path)
 
 
+def test_slow_fixes_do_not_overshoot_a_goal(tmp_path):
+    # chaos run 86 of 2026-12-17: on fixes 2 Hz apart a robot drove on past
+    # its lane point into the bottom strip (blind between fixes) and the one
+    # following it, judging its goal clear, drove past its own into it
+    sc, _ = faulted(87, ["gnss_noise at=181.1 duration=23 robots=2 sigma=0.022",
+                         "partition at=215.5 duration=25 groups=1,2/0,3",
+                         "gnss_slow at=7.8 duration=40.3 robots=0,1,2 rate=1.98",
+                         "delay at=115.7 duration=46.1 robots=0,2 delay=0.627 jitter=0.455"])
+    s = run(sc, "itinerary", str(tmp_path), picture=False)
+    assert s["verdict"]["safe"] and s["verdict"]["live"], describe(s, tmp_path)
+
+
 DEAD = {
     # chaos runs 127 and 54 of 2026-12-15 (stalled behind the dead robots)
     "dead-in-a-row": faulted(128, ["kill at=202.2 robots=3",
@@ -263,6 +275,15 @@ DEAD = {
                                      "delay at=26.9 duration=54.2 robots=0,1 delay=0.726 jitter=0.431",
                                      "kill at=233.8 robots=0",
                                      "pause at=231.3 duration=11.9 robots=0,1,2,3"], "zenoh"),
+    # chaos run 74 of 2026-12-17: killed in row 13, 0.44 m short of another
+    # robot's target: no room to spray it from either end, the other turned
+    # back from each end in turn until max_time; now given up (and put down
+    # to the dead robot by the checker: its body stands where it is sprayed)
+    "dead-beside-a-target": faulted(75, ["kill at=133.3 robots=3",
+                                         "delay at=323.3 duration=54.2 delay=0.761 jitter=0.459",
+                                         "gnss_stuck at=170.4 duration=4.7",
+                                         "range at=235.5 duration=15.6 range=5.43",
+                                         "gnss_stuck at=150.6 duration=5.5 robots=0,1,2"], "zenoh"),
 }
 
 
@@ -278,6 +299,11 @@ def test_dead_robots_are_worked_round(name, tmp_path):
     assert not v["unexplained_unsprayed"]
     # what the dead robots left is put down to them
     assert (s["targets_sprayed"] == s["targets_total"]) != bool(v["explained_unsprayed"])
+    # a live robot gives a target up only for a dead body where it is sprayed
+    live_left = [u["target"] for u in s["unsprayed"] if u["owner"] not in s["unresponsive"]]
+    assert sorted(live_left) == sorted(
+        int(t) for t, why in v["explained_unsprayed"].items() if why.startswith("no room"))
+    assert sum(r["given_up"] for r in s["per_robot"]) >= len(live_left)
 
 
 # ---------------------------------------------------------------- 9. property

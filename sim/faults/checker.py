@@ -8,13 +8,17 @@ decide (Jepsen-style):
 - `live`: every target sprayed and every robot home, or each target left
   and each robot not home explained by a fault: its robot was killed, or a
   fault that takes a robot out of the work (pause, disconnect, GNSS off,
-  stuck or degraded below RTK float) hit it until the end of the run.
+  stuck or degraded below RTK float) hit it until the end of the run; a
+  target is also explained when such a robot's body stands where it is
+  sprayed from (within the clearance the fleet keeps, 2 1/3 radii).
 - `violations`: what went wrong and when: collision, crop_damage, stalled,
   timed_out, unsprayed (unexplained), not_home (unexplained), and broken
   invariants: a corrupted frame some firmware did not reject
   (`corrupt_accepted`), a fault whose start (end) time the run reached but
   which never started (ended) (`fault_not_started` / `fault_not_ended`).
 """
+
+import numpy as np
 
 # faults that take a robot out of the work while they last
 DISABLING = ("kill", "pause", "disconnect", "gnss_off", "gnss_stuck", "restart",
@@ -43,6 +47,24 @@ def explanation(run, robot, t_max):
     return None
 
 
+def _blockers(run, why_robot):
+    """Targets that a robot taken out of the work to the end leaves no room
+    to spray: its body stands within the fleet's clearance (two radii and a
+    third, the corridor the firmware keeps) of the point it is sprayed from.
+    target -> explanation."""
+    out = {}
+    if not len(run.targets):
+        return out
+    clear = run.bodies.radius * (2.0 + 1.0 / 3.0)
+    room = run.metrics.spray_room(run.bodies.pos)
+    for j, i in enumerate(run.ids):
+        if why_robot[i] is None:
+            continue
+        for t in np.nonzero(room[j] < clear)[0]:
+            out.setdefault(int(t), "no room beside robot %d's body (%s)" % (i, why_robot[i]))
+    return out
+
+
 def verdict(run, summary):
     m = run.metrics
     t_end = run.tick * run.tick_ms
@@ -59,12 +81,13 @@ def verdict(run, summary):
 
     t_max = run.max_ticks * run.tick_ms
     why_robot = {i: explanation(run, i, t_max) for i in run.ids}
+    blocker = _blockers(run, why_robot)
     unexplained, explained = [], {}
     for t in range(len(run.targets)):
         if m.sprayed[t]:
             continue
         owner = run.owners[t]
-        why = why_robot.get(owner)
+        why = why_robot.get(owner) or blocker.get(t)
         if why is None:
             unexplained.append(t)
         else:

@@ -361,6 +361,7 @@ class Run:
                 "decisions": dec,
                 "frames_tx": c["frames_tx"], "frames_rx": c["frames_rx"],
                 "frames_rejected": c["frames_rejected"], "nmea_rejected": c["nmea_rejected"],
+                "given_up": c["given_up"],
                 "unresponsive": i in self.unresponsive,
                 "watchdog_stops": self.watchdog_stops[j],
             })

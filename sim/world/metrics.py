@@ -74,6 +74,13 @@ class Metrics:
         dt = t[:, None] - self._crop_t[None, :]
         return np.hypot(ds[:, None], dt)
 
+    def spray_room(self, pos):
+        """(N, targets) distance from each centre to the point each target
+        is sprayed from: a body nearer than the fleet's clearance leaves no
+        room to spray it."""
+        s, t = self.geometry.to_field(np.asarray(pos, dtype=np.float64).reshape(-1, 2))
+        return np.hypot(s[:, None] - self._target_s[None, :], t[:, None] - self._target_t[None, :])
+
     # ------------------------------------------------------------------------
     def update(self, t_ms: int, pos, spray, done) -> list[dict]:
         t_ms = int(t_ms)

@@ -165,6 +165,27 @@ def test_a_dead_robot_in_a_row_is_worked_round():
     assert w.min_dist >= 2 * RADIUS
 
 
+def test_a_target_beside_a_dead_body_is_given_up_until_it_is_heard():
+    # A robot dies in row 5 with another's target 0.4 m on: there is no
+    # room to spray it from either end (chaos run 74 of 2026-12-17: turned
+    # back from each end in turn for 20 minutes). It is given up, the rest
+    # sprayed, and home; when the dead robot is heard again (it was only
+    # cut off), its body may have moved: out again for the target.
+    w = World()
+    dead = w.add(0, 0, [(12000, y(5))], (A_GARAGE, y(5)))
+    other = w.add(1, 1, [(3000, y(5)), (8450, y(5))], (B_GARAGE, y(5)), start_ms=2000)
+    assert w.run(60, until=lambda w: dead.fw.path_type == 0 and dead.fw.s >= 8000)
+    w.reboot(dead, after_ms=10 ** 9)
+    assert 8000 <= dead.x <= 8060
+    assert w.run(400, until=lambda w: other.fw.state == 7)
+    assert c(other).sprayed == 1 and c(other).given_up == 1
+    w.run(30, until=lambda w: False)
+    assert other.fw.state == 7                      # stays home while it lies there
+    dead.start_ms = w.now                           # heard again
+    run(w)
+    assert c(other).sprayed == 2 and c(dead).sprayed == 1
+
+
 def test_a_dead_body_that_coasted_is_passed_clear():
     # A robot dies on the lane; its motors drive on for the watchdog's
     # 300 ms, past where its last frame put it. The robot behind it detours
@@ -200,6 +221,23 @@ def test_no_rtk_fix_stops_the_robot():
     b.gnss_on = True
     run(w)
     assert c(b).no_fix == 2
+
+
+def test_slow_fixes_do_not_drive_past_the_goal():
+    # fixes 0.3 s apart: between them the robot counts the way it was
+    # commanded and brakes on its waypoints, instead of driving on blind
+    # (up to two steps) past them - into the lane a neighbour uses
+    def furthest(every):
+        w = World()
+        b = w.add(0, 0, [(8000, y(5))], (A_GARAGE, y(5)))
+        b.fix_every = every
+        run(w)
+        return min(p[0] for p in b.path), max(p[0] for p in b.path), b.sprays
+
+    lo1, hi1, s1 = furthest(1)
+    lo3, hi3, s3 = furthest(3)
+    assert abs(lo3 - lo1) < 30 and abs(hi3 - hi1) < 30
+    assert len(s3) == 1 and abs(s3[0][0] - s1[0][0]) < 30
 
 
 def test_bad_radio_input_is_rejected_and_counted():

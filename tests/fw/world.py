@@ -91,6 +91,7 @@ class Body:
         self.mute = False          # True: its frames are lost
         self.deaf = False          # True: it receives nothing
         self.gnss_on = True
+        self.fix_every = 1         # ticks from one fix to the next (a slow receiver)
         self.quality = 4
         self.path = []
         self.start_ms = 0          # the firmware is switched on at this time
@@ -147,7 +148,7 @@ class World:
     def step(self):
         t_s = self.now / 1000.0
         for b in self.bodies:
-            if b.gnss_on:
+            if b.gnss_on and (self.now // self.tick_ms) % b.fix_every == 0:
                 lat, lon = nmea.to_latlon(ORIGIN[0], ORIGIN[1], b.x / 1000.0, b.y / 1000.0)
                 b.hal.gnss.data = nmea.gga(lat, lon, t_s, quality=b.quality)
         for b in self.bodies:
