@@ -13,6 +13,7 @@ again with the same path finds it.
 import os
 import sys
 
+from firmware.boards import memory
 from firmware.field import PointLineMap
 from firmware.gnss import LocalFrame
 from firmware.robot import Config, Counters, Firmware
@@ -21,68 +22,7 @@ AVOID_COUNTERS = ("defer_1a", "defer_1b", "wait_1", "stop_2", "stop_3", "yield_4
                   "detour_4", "stop_other", "head_on", "back_off", "vo_adjust", "claim_wait")
 
 
-class _Gnss:
-    def __init__(self):
-        self.data = b""
-
-    def read_into(self, buf):
-        n = len(self.data)
-        if n > len(buf):
-            n = len(buf)        # a real UART would drop the overflow too
-        buf[0:n] = self.data[0:n]
-        self.data = b""
-        return n
-
-
-class _Radio:
-    # frames the radio holds for the firmware: it reads up to 32 a tick, and
-    # what it has not read yet waits for the next tick, up to this many
-    QUEUE = 256
-
-    def __init__(self):
-        self.inbox = []
-        self.outbox = []
-        self.dropped = 0
-
-    def send(self, buf, n):
-        self.outbox.append(bytes(buf[0:n]))
-
-    def recv_into(self, buf):
-        while self.inbox:
-            f = self.inbox.pop(0)
-            if 0 < len(f) <= len(buf):
-                buf[0:len(f)] = f
-                return len(f)
-            self.dropped += 1  # empty or oversize: the radio chip rejects it
-        return 0
-
-
-class _Motors:
-    def __init__(self):
-        self.vx = self.vy = self.spray = 0
-
-    def command(self, vx, vy, spray):
-        self.vx, self.vy, self.spray = int(vx), int(vy), int(spray)
-
-
-class _Nvs:
-    """In memory: the last record written."""
-
-    def __init__(self):
-        self.data = b""
-        self.writes = 0
-
-    def read_into(self, buf):
-        n = min(len(self.data), len(buf))
-        buf[0:n] = self.data[0:n]
-        return n
-
-    def write(self, buf, n):
-        self.data = bytes(buf[0:n])
-        self.writes += 1
-
-
-class _FileNvs(_Nvs):
+class _FileNvs(memory.Nvs):
     """Backed by a file. A write replaces the file atomically (a new file,
     flushed to disk, renamed over the old one), so a process killed in the
     middle leaves the previous record or the new one, never half of one.
@@ -91,17 +31,17 @@ class _FileNvs(_Nvs):
     as it would on a board whose flash write failed."""
 
     def __init__(self, path):
-        _Nvs.__init__(self)
+        memory.Nvs.__init__(self)
         self.path = str(path)
         self.errors = 0
         try:
             with open(self.path, "rb") as f:
                 self.data = f.read()
         except FileNotFoundError:
-            self.data = b""         # a new board: nothing stored yet
+            pass                    # a new board: nothing stored yet
 
     def write(self, buf, n):
-        _Nvs.write(self, buf, n)
+        memory.Nvs.write(self, buf, n)
         tmp = self.path + ".tmp"
         try:
             with open(tmp, "wb") as f:
@@ -116,12 +56,10 @@ class _FileNvs(_Nvs):
                                  % (self.path, e))
 
 
-class Hal:
-    def __init__(self, nvs_path=None):
-        self.gnss = _Gnss()
-        self.radio = _Radio()
-        self.motors = _Motors()
-        self.nvs = _FileNvs(nvs_path) if nvs_path else _Nvs()
+def Hal(nvs_path=None):
+    """The in-memory devices (firmware/boards/memory.py), the store in a
+    file if nvs_path is given."""
+    return memory.Hal(_FileNvs(nvs_path) if nvs_path else None)
 
 
 def make_config(d):
@@ -158,16 +96,10 @@ class RobotRunner:
 
     def step(self, tick, sim_ms, nmea, rx_frames):
         """Tick the firmware once; -> (cmd fields, frames sent this tick)."""
-        self.hal.gnss.data = nmea
-        radio = self.hal.radio
-        radio.inbox.extend(rx_frames)
-        over = len(radio.inbox) - radio.QUEUE
-        if over > 0:                    # a full receive queue drops the oldest
-            del radio.inbox[:over]
-            radio.dropped += over
+        self.hal.gnss.feed(nmea)
+        self.hal.radio.deliver(rx_frames)
         self.fw.tick(sim_ms)
-        tx = self.hal.radio.outbox
-        self.hal.radio.outbox = []
+        tx = self.hal.radio.take()
         self.tx_total += len(tx)
         m = self.hal.motors
         c = self.fw.counters

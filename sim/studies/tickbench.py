@@ -12,6 +12,7 @@ import gc
 import sys
 import time
 
+from firmware.boards.memory import Hal
 from firmware.field import PointLineMap
 from firmware.gnss import LocalFrame
 from firmware.robot import Config, Firmware
@@ -26,52 +27,6 @@ except AttributeError:
     def _diff(a, b):
         return a - b
     _NS = 1
-
-
-class _Gnss:
-    def __init__(self):
-        self.data = b""
-
-    def read_into(self, buf):
-        d = self.data
-        buf[0:len(d)] = d           # inputs were cut to the buffer at load
-        return len(d)
-
-
-class _Radio:
-    def __init__(self):
-        self.frames = ()
-        self.i = 0
-        self.n = 0
-        self.sent = 0
-
-    def send(self, buf, n):
-        self.sent += 1
-
-    def recv_into(self, buf):
-        if self.i >= self.n:
-            return 0
-        f = self.frames[self.i]
-        self.i += 1
-        buf[0:len(f)] = f
-        return len(f)
-
-
-class _Motors:
-    def __init__(self):
-        self.vx = self.vy = self.spray = 0
-
-    def command(self, vx, vy, spray):
-        self.vx = vx
-        self.vy = vy
-        self.spray = spray
-
-
-class _Hal:
-    def __init__(self):
-        self.gnss = _Gnss()
-        self.radio = _Radio()
-        self.motors = _Motors()
 
 
 def _ints(words):
@@ -131,7 +86,7 @@ class Recording:
 
 def replay(cfg, rec, times):
     """Tick a fresh firmware through the recording; times[k] = ns of tick k."""
-    hal = _Hal()
+    hal = Hal(keep=False)
     fw = Firmware(cfg, hal)
     g = hal.gnss
     r = hal.radio
@@ -139,10 +94,8 @@ def replay(cfg, rec, times):
     bad = 0
     gc.collect()
     for k in range(len(rec.ms)):
-        g.data = rec.nmea[k]
-        r.frames = rec.frames[k]
-        r.i = 0
-        r.n = len(r.frames)
+        g.feed(rec.nmea[k])
+        r.deliver(rec.frames[k])
         now = rec.ms[k]
         t0 = _clock()
         fw.tick(now)
@@ -156,7 +109,7 @@ def replay(cfg, rec, times):
 
 def main(folder, repeats):
     cfg = load_config(folder + "/config.txt")
-    probe = Firmware(cfg, _Hal())
+    probe = Firmware(cfg, Hal(keep=False))
     rec = Recording(folder, len(probe.nmea), len(probe.rxbuf))
     n = len(rec.ms)
     times = [0] * n

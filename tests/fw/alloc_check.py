@@ -6,6 +6,7 @@
 import gc
 import sys
 
+from firmware.boards import memory
 from firmware.field import PointLineMap
 from firmware.robot import Firmware
 import world
@@ -43,25 +44,25 @@ class Recording:
         self.cmd = []
 
 
-class _RecGnss(world.Gnss):
+class _RecGnss(memory.Gnss):
     def __init__(self, rec):
-        world.Gnss.__init__(self)
+        memory.Gnss.__init__(self)
         self.rec = rec
 
     def read_into(self, buf):
-        n = world.Gnss.read_into(self, buf)
+        n = memory.Gnss.read_into(self, buf)
         self.rec.nmea.extend(buf[0:n])
         self.rec.noff.append(len(self.rec.nmea))
         return n
 
 
-class _RecRadio(world.Radio):
+class _RecRadio(memory.Radio):
     def __init__(self, rec):
-        world.Radio.__init__(self)
+        memory.Radio.__init__(self)
         self.rec = rec
 
     def recv_into(self, buf):
-        n = world.Radio.recv_into(self, buf)
+        n = memory.Radio.recv_into(self, buf)
         if n:
             self.rec.frames.extend(buf[0:n])
             self.rec.foff.append(len(self.rec.frames))
@@ -138,90 +139,19 @@ def load(folder):
     return rec
 
 
-def _copy(buf, blob, a, b):
-    # blob[a:b] into buf without a slice (a slice read would allocate)
-    i = 0
-    while a < b:
-        buf[i] = blob[a]
-        a += 1
-        i += 1
-    return i
-
-
-class _Gnss:
+class ReplayHal(memory.Hal):
+    # the recording fed tick by tick from blobs and offsets made once
+    # (memory.py's replay feeding: nothing allocates), the commands logged
     def __init__(self, rec):
-        self.blob = bytes(rec.nmea)
-        self.off = rec.noff
-        self.k = 0
-
-    def read_into(self, buf):
-        return _copy(buf, self.blob, self.off[self.k], self.off[self.k + 1])
-
-
-class _Radio:
-    def __init__(self, rec):
-        self.blob = bytes(rec.frames)
-        self.off = rec.foff
-        self.fi = 0
-        self.fend = 0
-        self.sent = 0
-
-    def send(self, buf, n):
-        self.sent += 1
-
-    def recv_into(self, buf):
-        if self.fi >= self.fend:
-            return 0
-        self.fi += 1
-        return _copy(buf, self.blob, self.off[self.fi - 1], self.off[self.fi])
-
-
-class _Motors:
-    def __init__(self, n):
-        self.k = 0
-        self.vx = [0] * n
-        self.vy = [0] * n
-        self.spray = [0] * n
-
-    def command(self, vx, vy, spray):
-        self.vx[self.k] = vx
-        self.vy[self.k] = vy
-        self.spray[self.k] = spray
-
-
-class _Nvs:
-    # a flash page: the record copied byte by byte into a buffer made once,
-    # as a board's driver would, so the firmware's write path is measured
-    def __init__(self):
-        self.page = bytearray(64)
-        self.n = 0
-        self.writes = 0
-
-    def read_into(self, buf):
-        return 0                        # a new board
-
-    def write(self, buf, n):
-        i = 0
-        while i < n:
-            self.page[i] = buf[i]
-            i += 1
-        self.n = n
-        self.writes += 1
-
-
-class ReplayHal:
-    def __init__(self, rec):
+        memory.Hal.__init__(self, keep=False, log=len(rec.cmd))
         self.rec = rec
-        self.gnss = _Gnss(rec)
-        self.radio = _Radio(rec)
-        self.motors = _Motors(len(rec.cmd))
-        self.nvs = _Nvs()
-        self.k = 0
+        self.nmea = bytes(rec.nmea)
+        self.frames = bytes(rec.frames)
 
     def at(self, k):
-        self.gnss.k = k
-        self.radio.fi = self.rec.ftick[k]
-        self.radio.fend = self.rec.ftick[k + 1]
+        r = self.rec
+        self.gnss.feed(self.nmea, r.noff[k], r.noff[k + 1])
+        self.radio.replay(self.frames, r.foff, r.ftick[k], r.ftick[k + 1])
         self.motors.k = k
 
 
@@ -262,6 +192,6 @@ def measure_replay(cfg, rec, warm=60, n=200, locked=20, collect=True):
     m = hal.motors
     same = True
     for k in range(warm + n + locked):
-        if (m.vx[k], m.vy[k], m.spray[k]) != rec.cmd[k]:
+        if (m.lvx[k], m.lvy[k], m.lspray[k]) != rec.cmd[k]:
             same = False
     return fw, a1 - a0, t1 - t0, ok, same

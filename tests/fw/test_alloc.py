@@ -41,11 +41,11 @@ def test_replay_reproduces_the_run():
     fw = Firmware(recorded.cfg, hal)
     replay(fw, hal, 0, ticks)
     m = hal.motors
-    assert [(m.vx[k], m.vy[k], m.spray[k]) for k in range(ticks)] == rec.cmd
+    assert [(m.lvx[k], m.lvy[k], m.lspray[k]) for k in range(ticks)] == rec.cmd
     assert fw.peers.n == 3
     assert fw.x == recorded.x and fw.y == recorded.y
     # the second spray ends inside the measured window (its NVS write too)
-    last = [k for k in range(ticks) if m.spray[k]][-1]
+    last = [k for k in range(ticks) if m.lspray[k]][-1]
     assert warm < last < warm + n
     assert hal.nvs.writes == 2 and fw.counters.nvs_writes == 2
     # and the subject's claim for its second row was granted there

@@ -6,6 +6,8 @@
 # NVS device, and World.reboot() replaces a body's firmware by a new one
 # that boots where the body stands. Ground truth of spraying: each body's
 # completed spray runs (where, how long), in Body.sprays.
+from firmware.boards import memory
+from firmware.boards.memory import Nvs
 from firmware.field import PointLineMap
 from firmware.gnss import LocalFrame
 from firmware.robot import Config, Firmware
@@ -20,66 +22,10 @@ def paper_map():
     return PointLineMap((0, -9000), (16000, -9000), 1000, 19)
 
 
-class Gnss:
-    def __init__(self):
-        self.data = b""
-
-    def read_into(self, buf):
-        n = len(self.data)
-        buf[0:n] = self.data
-        self.data = b""
-        return n
-
-
-class Radio:
-    def __init__(self):
-        self.inbox = []
-        self.sent = []
-
-    def send(self, buf, n):
-        self.sent.append(bytes(buf[0:n]))
-
-    def recv_into(self, buf):
-        if not self.inbox:
-            return 0
-        f = self.inbox.pop(0)
-        buf[0:len(f)] = f
-        return len(f)
-
-
-class Motors:
-    def __init__(self):
-        self.vx = self.vy = self.spray = 0
-
-    def command(self, vx, vy, spray):
-        self.vx = vx
-        self.vy = vy
-        self.spray = spray
-
-
-class Nvs:
-    # a flash page: the last record written survives the firmware
-    def __init__(self):
-        self.data = b""
-        self.writes = 0
-
-    def read_into(self, buf):
-        n = min(len(self.data), len(buf))
-        buf[0:n] = self.data[0:n]
-        return n
-
-    def write(self, buf, n):
-        self.data = bytes(buf[0:n])
-        self.writes += 1
-
-
-class Hal:
+class Hal(memory.Hal):
+    # nvs: the store to keep (a Nvs), or None for a body without one
     def __init__(self, nvs=None):
-        self.gnss = Gnss()
-        self.radio = Radio()
-        self.motors = Motors()
-        if nvs is not None:
-            self.nvs = nvs
+        memory.Hal.__init__(self, nvs if nvs is not None else False)
 
 
 class Body:
@@ -150,19 +96,18 @@ class World:
         for b in self.bodies:
             if b.gnss_on and (self.now // self.tick_ms) % b.fix_every == 0:
                 lat, lon = nmea.to_latlon(ORIGIN[0], ORIGIN[1], b.x / 1000.0, b.y / 1000.0)
-                b.hal.gnss.data = nmea.gga(lat, lon, t_s, quality=b.quality)
+                b.hal.gnss.feed(nmea.gga(lat, lon, t_s, quality=b.quality))
         for b in self.bodies:
             if self.now >= b.start_ms:
                 b.fw.tick(self.now)
         for b in self.bodies:
-            for f in b.hal.radio.sent:
+            for f in b.hal.radio.take():
                 if b.mute:
                     continue
                 for o in self.bodies:
                     # (a radio that is switched off hears nothing)
                     if o is not b and not o.deaf and self.now >= o.start_ms:
-                        o.hal.radio.inbox.append(f)
-            b.hal.radio.sent = []
+                        o.hal.radio.deliver((f,))
             self._spray(b)
             self._move(b)
             b.path.append((b.x, b.y))
