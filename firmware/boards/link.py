@@ -1,0 +1,290 @@
+# The serial link between a board and its gateway (hardware in the loop):
+# the board side, allocation-free on every per-tick path, MicroPython-safe.
+#
+# A frame on the line is COBS(payload + CRC-16/CCITT of the payload, big
+# endian) followed by one 0x00 byte, so a receiver that joins mid-stream or
+# loses bytes resynchronises at the next 0x00. The payload is a msgpack
+# array whose first element is the message type:
+#
+#   HELLO  board -> host  [0, robot id, link version]   (asks for its config)
+#   CONFIG host -> board  [1, {configuration}]          (once, at start)
+#   TICK   host -> board  [2, tick, sim_ms, nmea, frame, frame, ...]
+#   CMD    board -> host  [3, tick, vx, vy, spray, state, tx_total,
+#                          [counters...], frame, frame, ...]
+#
+# nmea and frames are msgpack bin; ints take msgpack's smallest encodings
+# (what the msgpack library writes and reads on the host). Bad frames (COBS
+# errors, CRC, too long, a payload that is not a message) are dropped and
+# counted, never raised. gateway/serial_link.py is the host side.
+from firmware.crc import crc16
+
+VERSION = 1
+HELLO = 0
+CONFIG = 1
+TICK = 2
+CMD = 3
+
+
+class Deframer:
+    """Bytes from the line in, whole payloads out: take(src, i, n) scans
+    src[i:n] and returns where it stopped; when a frame is complete, its
+    payload is frame[0:ready] (valid until the next take). Every run of
+    bytes ended by a 0x00 is either a payload (of at least one byte) or
+    counted in `bad`."""
+
+    def __init__(self, size=1024):
+        self.frame = bytearray(size)
+        self.n = 0              # bytes of the frame being received
+        self.ready = 0
+        self.bad = 0            # frames dropped: COBS, CRC, length
+        self.over = False       # the frame being received overflowed
+
+    def take(self, src, i, n):
+        self.ready = 0
+        f = self.frame
+        size = len(f)
+        while i < n:
+            b = src[i]
+            i += 1
+            if b == 0:
+                if self.n or self.over:
+                    self._end()
+                    if self.ready:
+                        return i
+                continue
+            if self.n < size:
+                f[self.n] = b
+                self.n += 1
+            else:
+                self.over = True
+        return i
+
+    def _end(self):
+        m = self.n
+        self.n = 0
+        if self.over:
+            self.over = False
+            self.bad += 1
+            return
+        m = _uncobs(self.frame, m)
+        if m < 3:
+            self.bad += 1
+            return
+        c = crc16(self.frame, 0, m - 2)
+        if c != (self.frame[m - 2] << 8) | self.frame[m - 1]:
+            self.bad += 1
+            return
+        self.ready = m - 2
+
+
+def _uncobs(f, m):
+    # COBS-decode f[0:m] in place (the output is never longer, and never
+    # ahead of the input); -> length, or -1 if it is not a COBS block
+    i = 0
+    o = 0
+    while i < m:
+        code = f[i]
+        end = i + code
+        if code == 0 or end > m:
+            return -1
+        i += 1
+        while i < end:
+            f[o] = f[i]
+            o += 1
+            i += 1
+        if code < 0xff and i < m:
+            f[o] = 0
+            o += 1
+    return o
+
+
+def frame_into(payload, n, out):
+    """COBS(payload[0:n] + CRC) + 0x00 into out; -> its length, 0 if out is
+    too short (a frame of n bytes needs n + 3 + n // 254 + 2)."""
+    c = crc16(payload, 0, n)
+    if len(out) < n + n // 254 + 6:
+        return 0
+    code_at = 0
+    o = 1
+    code = 1
+    for k in range(n + 2):
+        if k < n:
+            b = payload[k]
+        elif k == n:
+            b = c >> 8
+        else:
+            b = c & 0xff
+        if b == 0:
+            out[code_at] = code
+            code_at = o
+            o += 1
+            code = 1
+        else:
+            out[o] = b
+            o += 1
+            code += 1
+            if code == 0xff:
+                out[code_at] = code
+                code_at = o
+                o += 1
+                code = 1
+    out[code_at] = code
+    out[o] = 0
+    return o + 1
+
+
+class Writer:
+    """A msgpack payload built in place: array, int, bin."""
+
+    def __init__(self, size=1024):
+        self.buf = bytearray(size)
+        self.n = 0
+        self.ok = True          # False once something did not fit
+
+    def start(self):
+        self.n = 0
+        self.ok = True
+
+    def _room(self, k):
+        if self.n + k > len(self.buf):
+            self.ok = False
+            return False
+        return True
+
+    def array(self, count):
+        if count < 16:
+            if self._room(1):
+                self.buf[self.n] = 0x90 | count
+                self.n += 1
+        elif self._room(3):
+            self.buf[self.n] = 0xdc
+            self.buf[self.n + 1] = count >> 8
+            self.buf[self.n + 2] = count & 0xff
+            self.n += 3
+
+    def int(self, v):
+        if -32 <= v < 128:
+            if self._room(1):
+                self.buf[self.n] = v & 0xff
+                self.n += 1
+            return
+        if v > 0:
+            w = 1 if v <= 0xff else (2 if v <= 0xffff else 4)
+            tag = 0xcc + (w >> 1)
+        else:
+            w = 1 if v >= -0x80 else (2 if v >= -0x8000 else 4)
+            tag = 0xd0 + (w >> 1)
+        if not self._room(w + 1):
+            return
+        self.buf[self.n] = tag
+        k = self.n + w
+        while k > self.n:
+            self.buf[k] = v & 0xff
+            v >>= 8
+            k -= 1
+        self.n += w + 1
+
+    def bin(self, src, n):
+        if n < 256:
+            if not self._room(n + 2):
+                return
+            self.buf[self.n] = 0xc4
+            self.buf[self.n + 1] = n
+            self.n += 2
+        else:
+            if not self._room(n + 3):
+                return
+            self.buf[self.n] = 0xc5
+            self.buf[self.n + 1] = n >> 8
+            self.buf[self.n + 2] = n & 0xff
+            self.n += 3
+        k = 0
+        while k < n:
+            self.buf[self.n + k] = src[k]
+            k += 1
+        self.n += n
+
+
+class Reader:
+    """Reads a msgpack payload in place: array() -> count, int() -> value,
+    bin() -> length (the bytes at buf[at:at + length]); any element of
+    another type or running past the end clears `ok` (and reads 0)."""
+
+    def __init__(self):
+        self.buf = b""
+        self.i = self.n = 0
+        self.at = 0
+        self.ok = True
+
+    def start(self, buf, n):
+        self.buf = buf
+        self.i = 0
+        self.n = n
+        self.ok = True
+
+    def _byte(self):
+        if self.i >= self.n:
+            self.ok = False
+            return 0
+        b = self.buf[self.i]
+        self.i += 1
+        return b
+
+    def _be(self, w):
+        v = 0
+        for _ in range(w):
+            v = (v << 8) | self._byte()
+        return v
+
+    def array(self):
+        t = self._byte()
+        if 0x90 <= t <= 0x9f:
+            return t & 0x0f
+        if t == 0xdc:
+            return self._be(2)
+        self.ok = False
+        return 0
+
+    def int(self):
+        t = self._byte()
+        if t < 0x80:
+            return t
+        if t >= 0xe0:
+            return t - 256
+        if 0xcc <= t <= 0xce:
+            w = 1 << (t - 0xcc)
+            if w == 4 and self.i < self.n and self.buf[self.i] > 0x3f:
+                self.ok = False     # beyond 2**30: no bigint on the board
+                return 0
+            return self._be(w)
+        if 0xd0 <= t <= 0xd2:
+            w = 1 << (t - 0xd0)
+            if self.i >= self.n:
+                self.ok = False
+                return 0
+            hi = self.buf[self.i]
+            if w == 4 and 0x3f < hi < 0xc0:
+                self.ok = False
+                return 0
+            v = self._be(w)
+            if hi >= 0x80:
+                v -= 1 << (8 * w)
+            return v
+        self.ok = False
+        return 0
+
+    def bin(self):
+        t = self._byte()
+        if t == 0xc4:
+            m = self._byte()
+        elif t == 0xc5:
+            m = self._be(2)
+        else:
+            self.ok = False
+            return 0
+        if self.i + m > self.n:
+            self.ok = False
+            return 0
+        self.at = self.i
+        self.i += m
+        return m
