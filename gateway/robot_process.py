@@ -34,8 +34,10 @@ _END = object()
 
 
 class RobotProcess:
-    def __init__(self, robot, run, connect, timeout_s=10.0, rx_wait_s=5.0, nvs_path=None):
+    def __init__(self, robot, run, connect, timeout_s=10.0, rx_wait_s=5.0, nvs_path=None,
+                 board=None):
         self.id = robot
+        self.board = board           # None: the firmware here; else (kind, ...): a board
         self.run_id = run
         self.connect = connect
         self.timeout_s = timeout_s
@@ -116,7 +118,36 @@ class RobotProcess:
 
     def _serve(self, session):
         cfg = self._fetch_config(session)
-        runner = RobotRunner(cfg, nvs_path=self.nvs_path)
+        runner = self._runner(cfg)
+        try:
+            return self._loop(session, runner)
+        except Exception as e:
+            if type(e).__name__ == "BoardError":        # the board stopped answering
+                raise RobotError("robot %d: %s" % (self.id, e))
+            raise
+        finally:
+            close = getattr(runner, "close", None)
+            if close:
+                close()
+
+    def _runner(self, cfg):
+        if self.board is None:
+            return RobotRunner(cfg, nvs_path=self.nvs_path)
+        from gateway.board_runner import BoardError, BoardRunner, MicroPythonBoard, SerialLine
+        try:
+            if self.board[0] == "serial":
+                line = SerialLine(self.board[1], self.board[2])
+            else:
+                line = MicroPythonBoard(self.id, nvs_path=self.nvs_path)
+            try:
+                return BoardRunner(cfg, line, self.id, self.timeout_s)
+            except BoardError:
+                line.close()
+                raise
+        except BoardError as e:
+            raise RobotError("robot %d: %s" % (self.id, e))
+
+    def _loop(self, session, runner):
         self.sim_lost = time.monotonic()        # until its token shows (history)
         # keep every declaration referenced: dropping one undeclares it
         self.decl = [
@@ -165,10 +196,12 @@ def _ages_us(stamps):
     return [(now - t) // 1000 for t in stamps if t is not None]
 
 
-def main(robot, run, connect, timeout_s, nvs_path=None):
+def main(robot, run, connect, timeout_s, nvs_path=None, board=None):
     """`ridgelink robot`; nvs_path: the file behind the firmware's
-    non-volatile storage (survives a restart of the process)."""
-    proc = RobotProcess(robot, run, connect, timeout_s, nvs_path=nvs_path)
+    non-volatile storage (survives a restart of the process); board: None
+    (the firmware runs here), ("serial", device, baud) or ("micropython",)
+    (the firmware runs on a board behind a serial link)."""
+    proc = RobotProcess(robot, run, connect, timeout_s, nvs_path=nvs_path, board=board)
     signal.signal(signal.SIGINT, proc.stop)
     signal.signal(signal.SIGTERM, proc.stop)
     ticks = proc.serve()

@@ -52,6 +52,9 @@ def _parser():
     r.add_argument("--ready-timeout", type=float, default=30.0,
                    help="seconds to wait for all robots to come up")
     r.add_argument("--quiet", action="store_true", help="no progress line, no table")
+    r.add_argument("--micropython", metavar="IDS",
+                   help="run these robots (e.g. 1,3, or all) as the unix-port MicroPython "
+                        "behind a serial link on a pseudo-terminal, as a board would run")
 
     w = sub.add_parser("sweep", help="many in-process runs: targets x seeds x methods, "
                                       "runs.csv + report.md (the paper's Tables 2-3)")
@@ -99,6 +102,14 @@ def _parser():
                         "long the sim may be gone before the robot gives up")
     b.add_argument("--nvs", metavar="FILE",
                    help="file behind the firmware's non-volatile store (kept across a restart)")
+    hw = b.add_mutually_exclusive_group()
+    hw.add_argument("--serial", metavar="DEVICE",
+                    help="bridge a MicroPython board on this serial device into the run "
+                         "(hardware in the loop) instead of running the firmware here")
+    hw.add_argument("--micropython", action="store_true",
+                    help="run the firmware on the unix-port MicroPython behind a serial "
+                         "link on a pseudo-terminal (what run --micropython starts)")
+    b.add_argument("--baud", type=int, default=115200, help="with --serial (default %(default)s)")
     return p
 
 
@@ -111,7 +122,12 @@ def _fail(msg):
 def _robot(a):
     from gateway.robot_process import RobotError, main
     try:
-        return main(a.id, a.run, a.connect, a.timeout, nvs_path=a.nvs)
+        board = None
+        if a.serial:
+            board = ("serial", a.serial, a.baud)
+        elif a.micropython:
+            board = ("micropython",)
+        return main(a.id, a.run, a.connect, a.timeout, nvs_path=a.nvs, board=board)
     except RobotError as e:
         return _fail(e)
 
@@ -140,7 +156,7 @@ def max_time(sc, v):
 
 def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock="lockstep",
          listen=None, external=False, tick_timeout=5.0, ready_timeout=30.0, quiet=False,
-         run_id=None, zenoh_config=None):
+         run_id=None, zenoh_config=None, micropython=None):
     from sim.faults.checker import one_line, passed
     from sim.faults.schedule import needs_zenoh
     from sim.studies import report
@@ -164,7 +180,7 @@ def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock=
         summary = run(sc, method, out, transport=transport, clock=clock, listen=listen,
                       external=external, tick_timeout_s=tick_timeout,
                       ready_timeout_s=ready_timeout, run_id=run_id,
-                      zenoh_config=zenoh_config,
+                      zenoh_config=zenoh_config, micropython=_ids(micropython),
                       progress=None if quiet else report.progress)
     except (ScenarioError, RunError, OutputError) as e:
         return _fail(e)
@@ -179,6 +195,19 @@ def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock=
     else:
         print(one_line(v))
     return 0 if passed(v) else 1
+
+
+def _ids(text):
+    # --micropython IDS: "all", or comma-separated robot ids
+    from sim.scenario import ScenarioError
+    if not text:
+        return ()
+    if text.strip() == "all":
+        return "all"
+    try:
+        return tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise ScenarioError("--micropython %r: give robot ids like 1,3, or all" % text)
 
 
 def _sweep(a):
@@ -285,7 +314,7 @@ def main(argv=None):
                 return _fail("--%s must be >= %d, got %d" % (name, 1 if name == "robots" else 0, v))
         return _run(a, a.scenario, a.method, a.robots, a.targets, a.seed, a.out, a.transport,
                     a.clock, a.listen, a.external, a.tick_timeout, a.ready_timeout, a.quiet,
-                    a.run_id, a.zenoh_config)
+                    a.run_id, a.zenoh_config, a.micropython)
     p.print_help()
     return 0
 

@@ -288,3 +288,102 @@ class Reader:
         self.at = self.i
         self.i += m
         return m
+
+
+def unpack(buf, n):
+    """A whole msgpack value from buf[0:n] (any of nil, bool, int, float,
+    str, bin, array, map), or None if it is not one: for the CONFIG message
+    at start, which may allocate. -> (value, ok)."""
+    _u[0] = 0
+    _u[1] = True
+    v = _value(buf, n)
+    return v, _u[1] and _u[0] == n
+
+
+_u = [0, True]      # unpack's position, and whether all went well
+
+
+def _next(buf, n, k):
+    i = _u[0]
+    if i + k > n:
+        _u[1] = False
+        return -1
+    _u[0] = i + k
+    return i
+
+
+def _uint(buf, n, k):
+    i = _next(buf, n, k)
+    v = 0
+    if i >= 0:
+        for j in range(i, i + k):
+            v = (v << 8) | buf[j]
+    return v
+
+
+def _value(buf, n):
+    i = _next(buf, n, 1)
+    if i < 0:
+        return None
+    t = buf[i]
+    if t < 0x80:
+        return t
+    if t >= 0xe0:
+        return t - 256
+    if 0x80 <= t <= 0x8f:
+        return _map(buf, n, t & 0x0f)
+    if 0x90 <= t <= 0x9f:
+        return _list(buf, n, t & 0x0f)
+    if 0xa0 <= t <= 0xbf:
+        return _str(buf, n, t & 0x1f)
+    if t == 0xc0:
+        return None
+    if t == 0xc2 or t == 0xc3:
+        return t == 0xc3
+    if 0xc4 <= t <= 0xc6:
+        k = _uint(buf, n, 1 << (t - 0xc4))
+        i = _next(buf, n, k)
+        return bytes(buf[i:i + k]) if i >= 0 else None
+    if t == 0xca or t == 0xcb:
+        import struct
+        k = 4 if t == 0xca else 8
+        i = _next(buf, n, k)
+        return struct.unpack(">f" if k == 4 else ">d", bytes(buf[i:i + k]))[0] if i >= 0 else None
+    if 0xcc <= t <= 0xcf:
+        return _uint(buf, n, 1 << (t - 0xcc))
+    if 0xd0 <= t <= 0xd3:
+        k = 1 << (t - 0xd0)
+        v = _uint(buf, n, k)
+        return v - (1 << (8 * k)) if v >> (8 * k - 1) else v
+    if 0xd9 <= t <= 0xdb:
+        return _str(buf, n, _uint(buf, n, 1 << (t - 0xd9)))
+    if t == 0xdc or t == 0xdd:
+        return _list(buf, n, _uint(buf, n, 2 if t == 0xdc else 4))
+    if t == 0xde or t == 0xdf:
+        return _map(buf, n, _uint(buf, n, 2 if t == 0xde else 4))
+    _u[1] = False
+    return None
+
+
+def _str(buf, n, k):
+    i = _next(buf, n, k)
+    return bytes(buf[i:i + k]).decode() if i >= 0 else None
+
+
+def _list(buf, n, k):
+    out = []
+    for _ in range(k):
+        if not _u[1]:
+            break
+        out.append(_value(buf, n))
+    return out
+
+
+def _map(buf, n, k):
+    out = {}
+    for _ in range(k):
+        if not _u[1]:
+            break
+        key = _value(buf, n)
+        out[key] = _value(buf, n)
+    return out

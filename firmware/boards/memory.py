@@ -7,7 +7,8 @@
 #
 # Each input device is fed by its host between ticks, either with fresh
 # bytes (feed / deliver) or with a stretch of a recording (a blob and
-# offsets made once: replay), which reads without allocating.
+# offsets made once: Gnss.feed with offsets, Radio.source and due), which
+# reads without allocating.
 
 
 def copy_into(buf, src, a, b):
@@ -58,8 +59,8 @@ class Radio:
         self.keep = keep
         self.sent = 0
         self.dropped = 0
-        self.blob = b""             # a recording's frames (replay)
-        self.off = ()
+        self.blob = b""             # frames read in place (replay)
+        self.lo = self.hi = ()
         self.fi = self.fend = 0
 
     def deliver(self, frames):
@@ -69,10 +70,15 @@ class Radio:
             del self.inbox[:over]
             self.dropped += over
 
-    def replay(self, blob, off, fi, fend):
-        """Frames fi..fend-1 of a recording: frame j is blob[off[j]:off[j+1]]."""
+    def source(self, blob, lo, hi):
+        """Frames read in place: frame j is blob[lo[j]:hi[j]] (a recording,
+        or the message a board received them in); set once."""
         self.blob = blob
-        self.off = off
+        self.lo = lo
+        self.hi = hi
+
+    def due(self, fi, fend):
+        """Frames fi..fend-1 of the source are received now (before the queue)."""
         self.fi = fi
         self.fend = fend
 
@@ -87,10 +93,15 @@ class Radio:
         if self.keep:
             self.outbox.append(bytes(buf[0:n]))
 
+    def _in_place(self, buf):
+        # (its own small function: MicroPython puts big call frames on the heap)
+        i = self.fi
+        self.fi = i + 1
+        return copy_into(buf, self.blob, self.lo[i], self.hi[i])
+
     def recv_into(self, buf):
         if self.fi < self.fend:
-            self.fi += 1
-            return copy_into(buf, self.blob, self.off[self.fi - 1], self.off[self.fi])
+            return self._in_place(buf)
         while self.inbox:
             f = self.inbox.pop(0)
             if 0 < len(f) <= len(buf):

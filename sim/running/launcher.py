@@ -49,8 +49,10 @@ class RobotProcesses:
     """Robot processes started by the launcher, logging into the run folder
     (robot-<id>.log; a restarted robot appends to its log)."""
 
-    def __init__(self, ids, run_id, endpoints, log_dir, links=None, timeout_s=None, nvs=False):
+    def __init__(self, ids, run_id, endpoints, log_dir, links=None, timeout_s=None, nvs=False,
+                 micropython=()):
         self.run_id = run_id
+        self.micropython = micropython  # these run their firmware on MicroPython
         self.endpoints = endpoints if isinstance(endpoints, dict) else {i: endpoints for i in ids}
         self.log_dir = log_dir
         self.links = links              # netns.Links: each robot in its own namespace
@@ -76,6 +78,8 @@ class RobotProcesses:
             cmd += ["--timeout", "%g" % self.timeout_s]
         if self.nvs:
             cmd += ["--nvs", self._nvs(i)]
+        if i in self.micropython:
+            cmd += ["--micropython"]
         if self.links is not None:
             cmd = self.links.prefix(i) + cmd
         with open(self._log(i), "ab") as log:
@@ -127,6 +131,24 @@ class RobotProcesses:
                 p.wait()
 
 
+def _micropython(which, ids, method, external):
+    """The robot ids to run on MicroPython: a set of ids, or "all"."""
+    if not which:
+        return frozenset()
+    if which == "all":
+        which = ids
+    which = frozenset(which)
+    unknown = sorted(which - set(ids))
+    if unknown:
+        raise RunError("--micropython: no robot %s in this run (robots %d..%d)"
+                       % (",".join(map(str, unknown)), min(ids), max(ids)))
+    if method in ("rvo", "orca"):
+        raise RunError("--micropython: method %s is a CPython baseline, not firmware" % method)
+    if external:
+        raise RunError("--micropython starts those robots itself: not with --external")
+    return which
+
+
 def _split(endpoint):
     """tcp/HOST:PORT -> ("tcp", "HOST", "PORT")."""
     proto, _, rest = endpoint.partition("/")
@@ -153,12 +175,14 @@ def _joined(n):
 
 def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=None,
         external=False, tick_timeout_s=5.0, ready_timeout_s=30.0, progress=None,
-        on_started=None, run_id=None, zenoh_config=None, picture=True):
+        on_started=None, run_id=None, zenoh_config=None, picture=True, micropython=()):
     """One run; returns its summary dict. Writes the run files into out_dir
-    (field.png only with picture=True)."""
+    (field.png only with picture=True). micropython: ids of robots to run
+    as the unix-port MicroPython behind a serial link (or "all")."""
     os.makedirs(out_dir, exist_ok=True)
     configs = robot_configs(scenario, method)
     ids = [c["robot"] for c in configs]
+    micropython = _micropython(micropython, ids, method, external)
     faults = list(getattr(scenario, "faults", None) or [])
     kinds = {f.kind for f in faults}
     if transport == "inproc":
@@ -167,8 +191,11 @@ def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=N
                            % ", ".join(needs_zenoh(faults)))
         if clock != "lockstep":
             raise RunError("--transport inproc runs lockstep only")
-        return Run(scenario, configs, InprocTransport(configs), out_dir, method,
-                   clock, progress, picture).run()
+        t = InprocTransport(configs, micropython)
+        try:
+            return Run(scenario, configs, t, out_dir, method, clock, progress, picture).run()
+        finally:
+            t.close()
     if external and kinds & set(OWN_PROCESSES):
         raise RunError("fault %s acts on robot processes the sim starts: not with --external"
                        % ", ".join(sorted(kinds & set(OWN_PROCESSES))))
@@ -221,7 +248,8 @@ def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=N
             sys.stderr.flush()
         else:
             procs = RobotProcesses(ids, run_id, endpoints, out_dir, links=links,
-                                   timeout_s=_robot_timeout(faults), nvs="restart" in kinds)
+                                   timeout_s=_robot_timeout(faults), nvs="restart" in kinds,
+                                   micropython=micropython)
         zt.attach(FaultActions(procs, links, router))
         if on_started:
             on_started(run_id, listen, procs)

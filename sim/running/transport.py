@@ -68,8 +68,26 @@ class RunError(Exception):
 class InprocTransport:
     name = "inproc"
 
-    def __init__(self, configs):
-        self.runners = {c["robot"]: RobotRunner(c) for c in configs}
+    def __init__(self, configs, micropython=()):
+        # robots in `micropython`: the unix-port MicroPython on a
+        # pseudo-terminal, through the serial link (gateway/board_runner.py)
+        self.runners = {}
+        self.boards = []
+        try:
+            for c in configs:
+                if c["robot"] in micropython:
+                    from gateway.board_runner import BoardError, BoardRunner, MicroPythonBoard
+                    b = MicroPythonBoard(c["robot"])
+                    self.boards.append(b)
+                    try:
+                        self.runners[c["robot"]] = BoardRunner(c, b, c["robot"])
+                    except BoardError as e:
+                        raise RunError("MicroPython robot %d: %s" % (c["robot"], e))
+                else:
+                    self.runners[c["robot"]] = RobotRunner(c)
+        except BaseException:
+            self.close()
+            raise
 
     def exchange(self, tick, sim_ms, inputs, wait=True):
         out = {}
@@ -95,7 +113,9 @@ class InprocTransport:
         return set()
 
     def close(self):
-        pass
+        for b in self.boards:
+            b.close()
+        self.boards = []
 
 
 class ZenohTransport:

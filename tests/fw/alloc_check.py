@@ -147,11 +147,12 @@ class ReplayHal(memory.Hal):
         self.rec = rec
         self.nmea = bytes(rec.nmea)
         self.frames = bytes(rec.frames)
+        self.radio.source(self.frames, rec.foff, rec.foff[1:])
 
     def at(self, k):
         r = self.rec
         self.gnss.feed(self.nmea, r.noff[k], r.noff[k + 1])
-        self.radio.replay(self.frames, r.foff, r.ftick[k], r.ftick[k + 1])
+        self.radio.due(r.ftick[k], r.ftick[k + 1])
         self.motors.k = k
 
 

@@ -35,7 +35,8 @@ def test_radio_replays_a_recording_before_its_queue():
     blob = b"aabbbc"
     off = (0, 2, 5, 6)
     r.deliver([b"q"])
-    r.replay(blob, off, 1, 3)                       # frames 1 and 2 of it
+    r.source(blob, off, off[1:])
+    r.due(1, 3)                                     # frames 1 and 2 of it
     buf = bytearray(8)
     assert r.recv_into(buf) == 3 and bytes(buf[0:3]) == b"bbb"
     assert r.recv_into(buf) == 1 and buf[0] == ord("c")
