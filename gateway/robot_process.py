@@ -38,6 +38,7 @@ class RobotProcess:
                  board=None):
         self.id = robot
         self.board = board           # None: the firmware here; else (kind, ...): a board
+        self.line = None
         self.run_id = run
         self.connect = connect
         self.timeout_s = timeout_s
@@ -106,6 +107,25 @@ class RobotProcess:
         return frames, stamps, arrival
 
     def serve(self):
+        self.line = self._line()        # a bad device fails before the run is joined
+        try:
+            return self._serve_line()
+        finally:
+            if self.line is not None:
+                self.line.close()
+
+    def _line(self):
+        if self.board is None:
+            return None
+        from gateway.board_runner import BoardError, MicroPythonBoard, SerialLine
+        try:
+            if self.board[0] == "serial":
+                return SerialLine(self.board[1], self.board[2])
+            return MicroPythonBoard(self.id, nvs_path=self.nvs_path)
+        except BoardError as e:
+            raise RobotError("robot %d: %s" % (self.id, e))
+
+    def _serve_line(self):
         try:
             session = zenoh.open(zconf.client(self.connect, self.timeout_s))
         except zenoh.ZError:
@@ -125,25 +145,13 @@ class RobotProcess:
             if type(e).__name__ == "BoardError":        # the board stopped answering
                 raise RobotError("robot %d: %s" % (self.id, e))
             raise
-        finally:
-            close = getattr(runner, "close", None)
-            if close:
-                close()
 
     def _runner(self, cfg):
-        if self.board is None:
+        if self.line is None:
             return RobotRunner(cfg, nvs_path=self.nvs_path)
-        from gateway.board_runner import BoardError, BoardRunner, MicroPythonBoard, SerialLine
+        from gateway.board_runner import BoardError, BoardRunner
         try:
-            if self.board[0] == "serial":
-                line = SerialLine(self.board[1], self.board[2])
-            else:
-                line = MicroPythonBoard(self.id, nvs_path=self.nvs_path)
-            try:
-                return BoardRunner(cfg, line, self.id, self.timeout_s)
-            except BoardError:
-                line.close()
-                raise
+            return BoardRunner(cfg, self.line, self.id, self.timeout_s)
         except BoardError as e:
             raise RobotError("robot %d: %s" % (self.id, e))
 

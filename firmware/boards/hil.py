@@ -71,6 +71,7 @@ class Board:
         self.hal.radio = _PoolRadio()
         self.hal.radio.source(self.d.frame, self.lo, self.hi)
         self.fw = None
+        self.tk = self.ms = self.nl = self.nat = self.nrx = 0   # the TICK read
         self.ticks = 0
         self.bad = 0            # messages that were not what they should be
         self.dropped_rx = 0     # radio frames beyond MAX_RX in a TICK
@@ -121,57 +122,75 @@ class Board:
         self.fw = Firmware(cfg, self.hal)
         self.robot = cfg.robot
 
+    # (small methods: MicroPython puts a call's frame on the heap when its
+    # arguments, locals and stack pass about 11 words)
     def _tick(self, c):
-        r = self.r
-        tick = r.int()
-        ms = r.int()
-        nl = r.bin()
-        at = r.at
-        k = 0
-        while k < c - 4 and r.ok:
-            ln = r.bin()
-            if k < MAX_RX:
-                self.lo[k] = r.at
-                self.hi[k] = r.at + ln
-                k += 1
-            else:
-                self.dropped_rx += 1
-        if not r.ok or self.fw is None:
+        if not self._parse_tick(c) or self.fw is None:
             self.bad += 1
             return
-        h = self.hal
-        h.gnss.feed(self.d.frame, at, at + nl)
-        h.radio.due(0, k)
-        h.radio.np = 0
-        self.fw.tick(ms)
+        self._feed()
+        self.fw.tick(self.ms)
         self.ticks += 1
-        self._cmd(tick)
+        self._cmd()
 
-    def _cmd(self, tick):
+    def _parse_tick(self, c):
+        r = self.r
+        self.tk = r.int()
+        self.ms = r.int()
+        self.nl = r.bin()
+        self.nat = r.at
+        self.nrx = 0
+        for _ in range(c - 4):
+            self._frame_span()
+        return r.ok
+
+    def _frame_span(self):
+        ln = self.r.bin()
+        if self.nrx < MAX_RX:
+            self.lo[self.nrx] = self.r.at
+            self.hi[self.nrx] = self.r.at + ln
+            self.nrx += 1
+        else:
+            self.dropped_rx += 1
+
+    def _feed(self):
         h = self.hal
-        m = h.motors
-        rd = h.radio
+        h.gnss.feed(self.d.frame, self.nat, self.nat + self.nl)
+        h.radio.due(0, self.nrx)
+        h.radio.np = 0
+
+    def _cmd(self):
         w = self.w
         w.start()
-        w.array(8 + rd.np)
+        w.array(8 + self.hal.radio.np)
         w.int(link.CMD)
-        w.int(tick)
+        w.int(self.tk)
+        self._motors()
+        self._counters()
+        self._frames()
+        self._send()
+
+    def _motors(self):
+        m = self.hal.motors
+        w = self.w
         w.int(m.vx)
         w.int(m.vy)
         w.int(m.spray)
         w.int(self.fw.state)
-        w.int(rd.sent)
-        self._counters()
+        w.int(self.hal.radio.sent)
+
+    def _frames(self):
+        rd = self.hal.radio
         for k in range(rd.np):
-            w.bin(rd.pool[k], rd.plen[k])
-        self._send()
+            self.w.bin(rd.pool[k], rd.plen[k])
 
     def _counters(self):
-        c = self.fw.counters
-        w = self.w
-        w.array(len(Counters.NAMES))
+        self.w.array(len(Counters.NAMES))
         for name in Counters.NAMES:
-            w.int(getattr(c, name))
+            self._counter(name)
+
+    def _counter(self, name):
+        self.w.int(getattr(self.fw.counters, name))
 
     def _send(self):
         if not self.w.ok:
@@ -179,6 +198,10 @@ class Board:
             return
         n = link.frame_into(self.w.buf, self.w.n, self.out)
         k = (n + _PAD - 1) // _PAD
-        for i in range(n, k * _PAD):
-            self.out[i] = 0         # (empty frames: ignored at the other end)
+        self._pad(n, k * _PAD)
         self.port.write(self.views[k])
+
+    def _pad(self, i, end):
+        while i < end:
+            self.out[i] = 0         # (empty frames: ignored at the other end)
+            i += 1

@@ -40,24 +40,26 @@ class Deframer:
         self.over = False       # the frame being received overflowed
 
     def take(self, src, i, n):
+        # (small frames: MicroPython puts a call's frame on the heap when
+        # its arguments, locals and stack pass about 11 words)
         self.ready = 0
-        f = self.frame
-        size = len(f)
         while i < n:
             b = src[i]
             i += 1
-            if b == 0:
-                if self.n or self.over:
-                    self._end()
-                    if self.ready:
-                        return i
-                continue
-            if self.n < size:
-                f[self.n] = b
-                self.n += 1
-            else:
-                self.over = True
+            if b:
+                self._byte(b)
+            elif self.n or self.over:
+                self._end()
+                if self.ready:
+                    return i
         return i
+
+    def _byte(self, b):
+        if self.n < len(self.frame):
+            self.frame[self.n] = b
+            self.n += 1
+        else:
+            self.over = True
 
     def _end(self):
         m = self.n
@@ -100,37 +102,47 @@ def _uncobs(f, m):
 
 def frame_into(payload, n, out):
     """COBS(payload[0:n] + CRC) + 0x00 into out; -> its length, 0 if out is
-    too short (a frame of n bytes needs n + 3 + n // 254 + 2)."""
-    c = crc16(payload, 0, n)
+    too short (a frame of n bytes needs n + n // 254 + 6)."""
     if len(out) < n + n // 254 + 6:
         return 0
-    code_at = 0
-    o = 1
-    code = 1
-    for k in range(n + 2):
-        if k < n:
-            b = payload[k]
-        elif k == n:
-            b = c >> 8
-        else:
-            b = c & 0xff
-        if b == 0:
-            out[code_at] = code
-            code_at = o
-            o += 1
-            code = 1
-        else:
-            out[o] = b
-            o += 1
-            code += 1
-            if code == 0xff:
-                out[code_at] = code
-                code_at = o
-                o += 1
-                code = 1
-    out[code_at] = code
-    out[o] = 0
-    return o + 1
+    _e[0] = 0
+    _e[1] = 1
+    _e[2] = 1
+    _stuff_run(out, payload, n)
+    c = crc16(payload, 0, n)
+    _stuff(out, c >> 8)
+    _stuff(out, c & 0xff)
+    out[_e[0]] = _e[2]
+    out[_e[1]] = 0
+    return _e[1] + 1
+
+
+# the COBS encoder's state: where the open block's code goes, where the
+# next byte goes, the open block's code
+_e = [0, 0, 0]
+
+
+def _stuff_run(out, payload, n):
+    for k in range(n):
+        _stuff(out, payload[k])
+
+
+def _stuff(out, b):
+    if b == 0:
+        _close(out, _e[2])
+        return
+    out[_e[1]] = b
+    _e[1] += 1
+    _e[2] += 1
+    if _e[2] == 0xff:
+        _close(out, 0xff)
+
+
+def _close(out, code):
+    out[_e[0]] = code
+    _e[0] = _e[1]
+    _e[1] += 1
+    _e[2] = 1
 
 
 class Writer:
@@ -167,22 +179,26 @@ class Writer:
             if self._room(1):
                 self.buf[self.n] = v & 0xff
                 self.n += 1
-            return
-        if v > 0:
-            w = 1 if v <= 0xff else (2 if v <= 0xffff else 4)
-            tag = 0xcc + (w >> 1)
+        elif v > 0:
+            self._wide(v, 0xcc, 1 if v <= 0xff else (2 if v <= 0xffff else 4))
         else:
-            w = 1 if v >= -0x80 else (2 if v >= -0x8000 else 4)
-            tag = 0xd0 + (w >> 1)
+            self._wide(v, 0xd0, 1 if v >= -0x80 else (2 if v >= -0x8000 else 4))
+
+    def _wide(self, v, tag, w):
         if not self._room(w + 1):
             return
-        self.buf[self.n] = tag
-        k = self.n + w
-        while k > self.n:
+        self.buf[self.n] = tag + (w >> 1)
+        self.n += w + 1
+        self._be_into(v, w)
+
+    def _be_into(self, v, w):
+        # v big-endian into the w bytes before buf[n]
+        k = self.n - 1
+        while w:
             self.buf[k] = v & 0xff
             v >>= 8
             k -= 1
-        self.n += w + 1
+            w -= 1
 
     def bin(self, src, n):
         if n < 256:
@@ -252,26 +268,29 @@ class Reader:
         if t >= 0xe0:
             return t - 256
         if 0xcc <= t <= 0xce:
-            w = 1 << (t - 0xcc)
-            if w == 4 and self.i < self.n and self.buf[self.i] > 0x3f:
-                self.ok = False     # beyond 2**30: no bigint on the board
-                return 0
-            return self._be(w)
+            return self._uint(1 << (t - 0xcc))
         if 0xd0 <= t <= 0xd2:
-            w = 1 << (t - 0xd0)
-            if self.i >= self.n:
-                self.ok = False
-                return 0
-            hi = self.buf[self.i]
-            if w == 4 and 0x3f < hi < 0xc0:
-                self.ok = False
-                return 0
-            v = self._be(w)
-            if hi >= 0x80:
-                v -= 1 << (8 * w)
-            return v
+            return self._sint(1 << (t - 0xd0))
         self.ok = False
         return 0
+
+    def _top(self):
+        # the next byte, not taken (0 past the end)
+        return self.buf[self.i] if self.i < self.n else 0
+
+    def _uint(self, w):
+        if w == 4 and self._top() > 0x3f:
+            self.ok = False     # beyond 2**30: no bigint on the board
+            return 0
+        return self._be(w)
+
+    def _sint(self, w):
+        hi = self._top()
+        if w == 4 and 0x3f < hi < 0xc0:
+            self.ok = False
+            return 0
+        v = self._be(w)
+        return v - (1 << (8 * w)) if hi >= 0x80 else v
 
     def bin(self):
         t = self._byte()
