@@ -61,3 +61,19 @@ def scale(v, a, d):
     if (v < 0) != (a < 0):
         return -((-v if v < 0 else v) * (-a if a < 0 else a) // d)
     return v * a // d
+
+
+def put32(buf, o, v):
+    """v (|v| < 2**30) into buf[o:o + 4], big-endian two's complement."""
+    for k in range(3, -1, -1):
+        buf[o + k] = v & 0xff
+        v >>= 8
+
+
+def get32(buf, o):
+    """The inverse of put32, without a bigint on a 32-bit board."""
+    b = buf[o]
+    if b >= 0x80:
+        return -((((b ^ 0xff) << 24) | ((buf[o + 1] ^ 0xff) << 16)
+                  | ((buf[o + 2] ^ 0xff) << 8) | (buf[o + 3] ^ 0xff)) + 1)
+    return (b << 24) | (buf[o + 1] << 16) | (buf[o + 2] << 8) | buf[o + 3]

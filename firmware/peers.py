@@ -36,7 +36,7 @@ frames) are dropped, unless the peer has been silent for longer than
 its new frames would look old for up to 32768 frames (an hour at 10 Hz)
 while its stale claim stood.
 """
-from firmware.fixed import hypot
+from firmware.fixed import get32, hypot
 from firmware.itinerary import Itinerary
 
 
@@ -101,6 +101,30 @@ class PeerTable:
         self.ts[i] = plm.s_of(it.tx, it.ty)
         self.tt[i] = plm.t_of(it.tx, it.ty)
         return True
+
+    def body(self, rec, o, plm, heard):
+        """Put a silent robot in the table as a robot's record kept it (at
+        rec[o]: its id, then its last position and announced point, world
+        mm, 4 bytes each), last heard at `heard` (a reboot restoring them);
+        -> its slot, or -1 (heard already, or no room)."""
+        if self.find(rec[o]) >= 0 or self.n >= self.size:
+            return -1
+        i = self.n
+        self.n += 1
+        it = self.its[i]
+        it.robot = rec[o]
+        it.seq = it.state = it.sides = it.held = it.jc = it.jl = 0
+        it.x = get32(rec, o + 1)
+        it.y = get32(rec, o + 5)
+        it.tx = get32(rec, o + 9)
+        it.ty = get32(rec, o + 13)
+        self.heard[i] = heard
+        self.lag[i] = self.far[i] = self.acked[i] = 0
+        self.s[i] = plm.s_of(it.x, it.y)
+        self.t[i] = plm.t_of(it.x, it.y)
+        self.ts[i] = plm.s_of(it.tx, it.ty)
+        self.tt[i] = plm.t_of(it.tx, it.ty)
+        return i
 
     def _echoed(self, i, it):
         # its frame echoes my posted claim

@@ -62,6 +62,7 @@ from firmware import avoid, claims
 from firmware.crc import crc16, crc16_byte, INIT as CRC_INIT
 from firmware.fixed import mulq, hypot, scale
 from firmware.gnss import NmeaReader
+from firmware.fixed import put32 as _put32
 from firmware.itinerary import (Itinerary, encode_into, decode_into, MAX_FRAME,
                                 WORKING, TRANSITION, UP, DOWN, GARAGE, TO_ROW,
                                 IN_ROW, SPRAYING, WAITING, DETOUR, HOMING, DONE,
@@ -73,8 +74,10 @@ from firmware.plan import (A_TO_B, B_TO_A, global_path, defer_row, route, side_o
                            WP_GARAGE, SIDE_A, SIDE_B)
 
 _RX_PER_TICK = 32       # frames drained per tick at most (bounded work)
-_NVS_VERSION = 1
-_NVS_HEAD = 5           # version, mission id (2), target count (2); the bitmask follows
+_NVS_VERSION = 2
+_NVS_HEAD = 5           # version, mission id (2), target count (2); the bitmask follows,
+_BODIES = 4             # then this many silent robots (id or 0xFF; x, y, tx, ty: 4 bytes each)
+_BODY = 17
 # A target this little behind a rebooted robot in its row is the one it was
 # spraying when it went down (its stop is within arrive_mm; GNSS noise adds
 # a few cm): it is sprayed again from there, driving back along the row line.
@@ -299,7 +302,13 @@ class Firmware:
         # the sprayed bitmask lives in the NVS record's image
         self.nvs = getattr(hal, "nvs", None)
         n = len(c.targets)
-        rec = bytearray(_NVS_HEAD + (n + 7) // 8 + 2)
+        self.body_at = _NVS_HEAD + (n + 7) // 8
+        rec = bytearray(self.body_at + _BODIES * _BODY + 2)
+        for k in range(_BODIES):
+            rec[self.body_at + k * _BODY] = 0xFF
+        # per peer slot: robot id + 1 of the dead body it holds that the
+        # record has (0: none)
+        self.noted = [0] * c.max_peers
         m = mission_id(c.robot, c.targets)
         rec[0] = _NVS_VERSION
         rec[1] = m >> 8
@@ -327,7 +336,7 @@ class Firmware:
             self.counters.nvs_rejected += 1
             return
         count = (rec[3] << 8) | rec[4]
-        for i in range(count, 8 * (size - _NVS_HEAD - 2)):
+        for i in range(count, 8 * (self.body_at - _NVS_HEAD)):
             if buf[_NVS_HEAD + (i >> 3)] & (1 << (i & 7)):
                 self.counters.nvs_rejected += 1     # bits beyond the targets
                 return
@@ -335,6 +344,68 @@ class Firmware:
         for i in range(count):
             if self._sprayed(i):
                 self.counters.nvs_restored += 1
+
+    # Silent robots: a robot that reboots starts with an empty peer table,
+    # and a dead robot sends nothing, so the record keeps where each peer
+    # that fell silent (for a peer timeout, not out of range) was last
+    # heard, until it is heard again; at its first fix a rebooted robot puts
+    # them back in its table, silent since then (taken for dead gone_ms
+    # later, as any silent peer).
+    def _restore_bodies(self):
+        for k in range(_BODIES):
+            self._restore_body(self.body_at + k * _BODY)
+
+    def _restore_body(self, o):
+        r = self.rec[o]
+        if r == 0xFF:
+            return
+        i = self.peers.body(self.rec, o, self.plm, self.now - self.cfg.peer_timeout_ms - 1)
+        if i >= 0:
+            self.noted[i] = r + 1
+
+    def _note_bodies(self):
+        # (per tick, allocation-free; a write when a peer is taken for dead
+        # or heard again)
+        for i in range(self.peers.n):
+            self._note(i)
+
+    def _note(self, i):
+        p = self.peers
+        r = p.its[i].robot + 1
+        dead = p.silent(i, self.now, self.cfg.peer_timeout_ms) and not p.away(i, self.now)
+        if dead and self.noted[i] != r:
+            self.noted[i] = r
+            self._body(r - 1, p.its[i])
+        elif not dead and self.noted[i] == r:
+            self.noted[i] = 0
+            self._body(r - 1, None)
+
+    def _body(self, robot, it):
+        # record robot's last position and announced point (its last
+        # itinerary `it`), or forget it (None: heard again)
+        o = self._body_slot(robot)
+        if o < 0:
+            return
+        if it is None:
+            self.rec[o] = 0xFF
+        else:
+            self.rec[o] = robot
+            _put32(self.rec, o + 1, it.x)
+            _put32(self.rec, o + 5, it.y)
+            _put32(self.rec, o + 9, it.tx)
+            _put32(self.rec, o + 13, it.ty)
+        self._save()
+
+    def _body_slot(self, robot):
+        # its entry, else a free one (none: -1, the record is full)
+        free = -1
+        for k in range(_BODIES):
+            o = self.body_at + k * _BODY
+            if self.rec[o] == robot:
+                return o
+            if self.rec[o] == 0xFF and free < 0:
+                free = o
+        return free
 
     def _sprayed(self, i):
         return self.rec[_NVS_HEAD + (i >> 3)] & (1 << (i & 7))
@@ -352,8 +423,11 @@ class Firmware:
         # target; allocation-free (the HAL's write is the board's affair).
         if i < 0 or self._sprayed(i):
             return
+        self.rec[_NVS_HEAD + (i >> 3)] |= 1 << (i & 7)
+        self._save()
+
+    def _save(self):
         rec = self.rec
-        rec[_NVS_HEAD + (i >> 3)] |= 1 << (i & 7)
         if self.nvs is None:
             return
         n = len(rec)
@@ -424,6 +498,7 @@ class Firmware:
         # The first good fix: at home, the plan made at boot stands; anywhere
         # else this is a restart mid-field.
         self.located = True
+        self._restore_bodies()
         if hypot(self.s - self.gs, self.t - self.gt) <= self.cfg.radius:
             return
         self.parked = False
@@ -608,6 +683,7 @@ class Firmware:
         c.frames_old = self.peers.old
         c.peers_dropped = self.peers.dropped
         c.peers_evicted = self.peers.evicted
+        self._note_bodies()
 
     def _take(self, n):
         # one received frame of n bytes into the peer table

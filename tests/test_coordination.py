@@ -199,8 +199,8 @@ def test_thirty_two_robots_on_sixty_four_rows(tmp_path):
 
 # ---------------------------------------------------------------- 8. partitions, dead robots
 
-def faulted(seed, faults, transport="inproc"):
-    sc = load("paper", seed=seed)
+def faulted(seed, faults, transport="inproc", targets=None):
+    sc = load("paper", seed=seed, targets=targets)
     sc.add_faults(list(faults))
     return sc, transport
 
@@ -284,6 +284,11 @@ DEAD = {
                                          "gnss_stuck at=170.4 duration=4.7",
                                          "range at=235.5 duration=15.6 range=5.43",
                                          "gnss_stuck at=150.6 duration=5.5 robots=0,1,2"], "zenoh"),
+    # found while trying MicroPython robots (2026-12-18): robot 2 restarts
+    # 20 s after robot 1 died, with an empty peer table; it brushed the
+    # body at 0.5999 m until the NVS record kept silent robots
+    "restart-after-a-kill": faulted(2, ["kill at=60 robots=1",
+                                        "restart at=80 duration=3 robots=2"], "zenoh", targets=8),
 }
 
 

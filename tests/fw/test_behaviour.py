@@ -186,6 +186,32 @@ def test_a_target_beside_a_dead_body_is_given_up_until_it_is_heard():
     assert c(other).sprayed == 2 and c(dead).sprayed == 1
 
 
+def test_a_rebooted_robot_still_knows_a_dead_body():
+    # A robot dies in row 5; the other reboots 5 s later, before it takes
+    # the first for dead (its peer table starts empty, and the dead robot
+    # sends nothing). Its NVS record kept where the silent robot was last
+    # heard: after the reboot it is in the table, silent, taken for dead
+    # gone_ms later, and worked round as before (a restart after a kill in
+    # a Zenoh run brushed the body at 0.5999 m without this).
+    w = World()
+    dead = w.add(0, 0, [(12000, y(5))], (A_GARAGE, y(5)))
+    other = w.add(1, 1, [(14000, y(5)), (3000, y(5))], (B_GARAGE, y(4)), start_ms=2000)
+    assert w.run(60, until=lambda w: dead.fw.path_type == 0 and dead.fw.s > 8000)
+    w.reboot(dead, after_ms=10 ** 9)
+    w.run(5, until=lambda w: False)
+    rec = other.hal.nvs.data
+    assert rec[0] == 2 and 0 in [rec[5 + 1 + 17 * k] for k in range(4)]
+    w.reboot(other, after_ms=2000)
+    w.run(5, until=lambda w: w.now >= other.start_ms + 200)
+    p = other.fw.peers
+    i = p.find(0)
+    assert i >= 0 and not p.gone(i, w.now)
+    assert abs(p.s[i] - dead.fw.plm.s_of(int(dead.x), int(dead.y))) < 60
+    assert w.run(400, until=lambda w: other.fw.state == 7)
+    assert c(other).sprayed == 2
+    assert w.min_dist >= 2 * RADIUS
+
+
 def test_a_dead_body_that_coasted_is_passed_clear():
     # A robot dies on the lane; its motors drive on for the watchdog's
     # 300 ms, past where its last frame put it. The robot behind it detours

@@ -234,12 +234,13 @@ def test_record_layout():
     w, b = one_robot()
     assert w.run(200, until=lambda w: c(b).nvs_writes == 4)
     rec = b.hal.nvs.data
-    assert len(rec) == 5 + 1 + 2
-    assert rec[0] == 1 and (rec[3] << 8 | rec[4]) == 6
+    assert len(rec) == 5 + 1 + 4 * 17 + 2
+    assert rec[0] == 2 and (rec[3] << 8 | rec[4]) == 6
     from firmware.robot import mission_id
     m = mission_id(0, TARGETS)
     assert (rec[1] << 8 | rec[2]) == m
     assert rec[5] == 0b010111                  # targets 0, 1, 2 and 4
+    assert [rec[6 + 17 * k] for k in range(4)] == [0xFF] * 4   # no silent robots
     from firmware.crc import crc16
     assert crc16(rec, 0, len(rec) - 2) == (rec[-2] << 8 | rec[-1])
 
