@@ -14,9 +14,8 @@ import os
 import sys
 
 from firmware.boards import memory
-from firmware.field import PointLineMap
-from firmware.gnss import LocalFrame
-from firmware.robot import Config, Counters, Firmware
+from firmware.boards.hil import config_from_dict
+from firmware.robot import Counters, Firmware
 
 AVOID_COUNTERS = ("defer_1a", "defer_1b", "wait_1", "stop_2", "stop_3", "yield_4",
                   "detour_4", "stop_other", "head_on", "back_off", "vo_adjust", "claim_wait")
@@ -62,18 +61,6 @@ def Hal(nvs_path=None):
     return memory.Hal(_FileNvs(nvs_path) if nvs_path else None)
 
 
-def make_config(d):
-    plm = PointLineMap(tuple(d["a1"]), tuple(d["b1"]), d["spacing"], d["rows"])
-    frame = LocalFrame(d["origin"][0], d["origin"][1])
-    return Config(d["robot"], d["priority"], plm, frame,
-                  [tuple(p) for p in d["targets"]], tuple(d["garage"]),
-                  speed=d["speed"], safe_distance=d["safe_distance"],
-                  spray_ms=d["spray_ms"], tick_ms=d["tick_ms"], radius=d["radius"],
-                  headland=d["headland"], peer_timeout_ms=d["peer_timeout_ms"],
-                  avoid=d["method"] != "none", radio_range_mm=d.get("radio_range_mm", 0),
-                  coast_ms=d.get("coast_ms", 300))
-
-
 def firmware_class(method):
     """The firmware for a method: the paper's, or a CPython baseline."""
     if method == "orca":
@@ -91,7 +78,7 @@ class RobotRunner:
         (created at the first write); None: in memory."""
         self.config = config_dict
         self.hal = Hal(nvs_path)
-        self.fw = firmware_class(config_dict["method"])(make_config(config_dict), self.hal)
+        self.fw = firmware_class(config_dict["method"])(config_from_dict(config_dict), self.hal)
         self.tx_total = 0
 
     def step(self, tick, sim_ms, nmea, rx_frames):
