@@ -54,14 +54,19 @@ class _PoolRadio(memory.Radio):
 
 
 class Board:
-    def __init__(self, port, robot, size=2048):
+    # size: the longest message from the host (a TICK with MAX_RX frames,
+    # the CONFIG of a mission of a few hundred targets); what the board
+    # sends is short (CMD_MAX)
+    CMD_MAX = 512
+
+    def __init__(self, port, robot, size=4096):
         self.port = port
         self.robot = robot
         self.d = link.Deframer(size)
         self.r = link.Reader()
-        self.w = link.Writer(size)
+        self.w = link.Writer(self.CMD_MAX)
         self.rbuf = bytearray(256)
-        self.out = bytearray(size + size // 254 + 8 + _PAD)
+        self.out = bytearray(self.CMD_MAX + self.CMD_MAX // 254 + 8 + _PAD)
         mv = memoryview(self.out)
         # one view per padded length, made once: a slice read allocates
         self.views = [mv[0:_PAD * k] for k in range(len(self.out) // _PAD + 1)]
@@ -75,7 +80,6 @@ class Board:
         self.ticks = 0
         self.bad = 0            # messages that were not what they should be
         self.dropped_rx = 0     # radio frames beyond MAX_RX in a TICK
-        self.ended = False
 
     def hello(self):
         w = self.w
