@@ -285,23 +285,28 @@ def _coast(fw):
 
 def coast_end(fw, i):
     """s of the farthest point a dead peer i may have coasted to."""
-    p = fw.peers
-    d = hypot(p.ts[i] - p.s[i], p.tt[i] - p.t[i])
-    if d <= fw.cfg.arrive_mm:
-        return p.s[i]
-    e = _coast(fw)
-    return p.s[i] + scale(e if e < d else d, p.ts[i] - p.s[i], d)
+    return _p[0] if _along_way(fw, i, _coast(fw)) else fw.peers.s[i]
 
 
 def _ahead_of(fw, i, e):
+    return _along_way(fw, i, e) and _rel_at(fw, _p[0], _p[1])
+
+
+def _along_way(fw, i, e):
+    # The point e mm along peer i's announced way (not beyond the point it
+    # announced) into _p; False if it announces no way.
     p = fw.peers
     d = hypot(p.ts[i] - p.s[i], p.tt[i] - p.t[i])
     if d <= fw.cfg.arrive_mm:
         return False
     if e > d:
         e = d
-    s = p.s[i] + scale(e, p.ts[i] - p.s[i], d)
-    return _rel_at(fw, s, p.t[i] + scale(e, p.tt[i] - p.t[i], d))
+    _p[0] = p.s[i] + scale(e, p.ts[i] - p.s[i], d)
+    _p[1] = p.t[i] + scale(e, p.tt[i] - p.t[i], d)
+    return True
+
+
+_p = [0, 0]         # the point _along_way found (s, t)
 
 
 def _clear_of_goal(fw):

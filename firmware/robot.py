@@ -60,9 +60,8 @@ robot (plan.resume_path), and the route ends at the garage, as always.
 """
 from firmware import avoid, claims
 from firmware.crc import crc16, crc16_byte, INIT as CRC_INIT
-from firmware.fixed import mulq, hypot, scale
+from firmware.fixed import mulq, hypot, put32, scale
 from firmware.gnss import NmeaReader
-from firmware.fixed import put32 as _put32
 from firmware.itinerary import (Itinerary, encode_into, decode_into, MAX_FRAME,
                                 WORKING, TRANSITION, UP, DOWN, GARAGE, TO_ROW,
                                 IN_ROW, SPRAYING, WAITING, DETOUR, HOMING, DONE,
@@ -318,7 +317,11 @@ class Firmware:
         self.rec = rec
         if self.nvs is not None:
             self._restore()
-        self.paths = global_path(self.plm, self._unsprayed(), c.first_direction)
+        self._plan_from_garage()
+
+    def _plan_from_garage(self):
+        # the plan for every target not sprayed yet, from my garage
+        self.paths = global_path(self.plm, self._unsprayed(), self.cfg.first_direction)
         self.k = 0
         self._build_route(self.gs, self.gt)
 
@@ -390,10 +393,10 @@ class Firmware:
             self.rec[o] = 0xFF
         else:
             self.rec[o] = robot
-            _put32(self.rec, o + 1, it.x)
-            _put32(self.rec, o + 5, it.y)
-            _put32(self.rec, o + 9, it.tx)
-            _put32(self.rec, o + 13, it.ty)
+            put32(self.rec, o + 1, it.x)
+            put32(self.rec, o + 5, it.y)
+            put32(self.rec, o + 9, it.tx)
+            put32(self.rec, o + 13, it.ty)
         self._save()
 
     def _body_slot(self, robot):
@@ -1062,9 +1065,7 @@ class Firmware:
             if dt >= c or -dt >= c:
                 continue
             e = avoid.coast_end(self, i)
-            lo = p.s[i] if p.s[i] < e else e
-            hi = e + p.s[i] - lo
-            if lo - c < s < hi + c:
+            if min(p.s[i], e) - c < s < max(p.s[i], e) + c:
                 return p.its[i].robot
         return -1
 
@@ -1077,10 +1078,8 @@ class Firmware:
             i = p.find(r)
             if i >= 0 and not p.gone(i, self.now):
                 self.blockers = []
-                self.paths = global_path(self.plm, self._unsprayed(), self.cfg.first_direction)
-                self.k = 0
+                self._plan_from_garage()
                 self.counters.replans += 1
-                self._build_route(self.gs, self.gt)
                 self.state = GARAGE
                 self.parked = True
                 return True

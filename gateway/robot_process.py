@@ -23,6 +23,7 @@ import msgpack
 import zenoh
 
 from gateway import wire, zconf
+from gateway.board_runner import BoardError, BoardRunner, MicroPythonBoard, SerialLine
 from gateway.runner import RobotRunner
 
 
@@ -117,7 +118,6 @@ class RobotProcess:
     def _line(self):
         if self.board is None:
             return None
-        from gateway.board_runner import BoardError, MicroPythonBoard, SerialLine
         try:
             if self.board[0] == "serial":
                 return SerialLine(self.board[1], self.board[2])
@@ -141,15 +141,12 @@ class RobotProcess:
         runner = self._runner(cfg)
         try:
             return self._loop(session, runner)
-        except Exception as e:
-            if type(e).__name__ == "BoardError":        # the board stopped answering
-                raise RobotError("robot %d: %s" % (self.id, e))
-            raise
+        except BoardError as e:                 # the board stopped answering
+            raise RobotError("robot %d: %s" % (self.id, e))
 
     def _runner(self, cfg):
         if self.line is None:
             return RobotRunner(cfg, nvs_path=self.nvs_path)
-        from gateway.board_runner import BoardError, BoardRunner
         try:
             return BoardRunner(cfg, self.line, self.id, self.timeout_s)
         except BoardError as e:

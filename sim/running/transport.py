@@ -38,6 +38,7 @@ import msgpack
 import zenoh
 
 from gateway import wire, zconf
+from gateway.board_runner import BoardError, BoardRunner, MicroPythonBoard
 from gateway.runner import RobotRunner
 
 
@@ -76,7 +77,6 @@ class InprocTransport:
         try:
             for c in configs:
                 if c["robot"] in micropython:
-                    from gateway.board_runner import BoardError, BoardRunner, MicroPythonBoard
                     b = MicroPythonBoard(c["robot"])
                     self.boards.append(b)
                     try:

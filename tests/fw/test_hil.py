@@ -4,15 +4,12 @@
 # counted, and no allocation per tick on MicroPython (the link's reading
 # and writing included). Runs under CPython and MicroPython.
 import gc
-import sys
 
 import alloc_check
-from alloc_check import paper_case, record
+from alloc_check import IS_MICROPYTHON, paper_case, record
 from firmware.boards import link, memory
 from firmware.boards.hil import Board
 from firmware.robot import Counters
-
-IS_MICROPYTHON = sys.implementation.name == "micropython"
 
 
 class Port:

@@ -1,7 +1,7 @@
 # Itinerary frame tests; run under CPython (pytest) and MicroPython (mprun.py).
 import sys
 
-from fwtest import IS_MICROPYTHON
+from fwtest import IS_MICROPYTHON, Lcg
 
 if not IS_MICROPYTHON:
     try:
@@ -148,16 +148,6 @@ def state_of(state, echo, robot, seq):
 
 
 ZEROS = [0] * len(ATTRS)
-
-
-class Lcg:
-    # MicroPython has no portable `random`; a fixed LCG makes the fuzz repeatable.
-    def __init__(self, seed):
-        self.s = seed
-
-    def next(self, n):
-        self.s = (self.s * 1103515245 + 12345) & 0x7fffffff
-        return (self.s >> 8) % n
 
 
 def test_constants():

@@ -3,21 +3,8 @@
 # frames split and run together, 10,000 damaged frames (none raises, every
 # one counted), and no allocation on MicroPython. Runs under CPython and
 # MicroPython; tests/test_serial_link.py checks it against the host side.
-import sys
-
 from firmware.boards import link
-
-IS_MICROPYTHON = sys.implementation.name == "micropython"
-
-
-class Lcg:
-    # a small deterministic generator (same numbers on both interpreters)
-    def __init__(self, seed):
-        self.x = seed
-
-    def next(self, n):
-        self.x = (self.x * 1103515245 + 12345) & 0x7fffffff
-        return (self.x >> 8) % n
+from fwtest import IS_MICROPYTHON, Lcg
 
 
 def payload(g, n):
