@@ -1,5 +1,6 @@
 """The `ridgelink` command."""
 import argparse
+import faulthandler
 import math
 import os
 import signal
@@ -291,6 +292,8 @@ def _interrupt(signum, frame):
 
 
 def main(argv=None):
+    # `kill -USR1 PID` prints where every thread of a stuck ridgelink is
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     p = _parser()
     a = p.parse_args(argv)
     if a.command == "robot":

@@ -9,9 +9,27 @@ from mpy import ROOT
 
 
 def ridgelink(*args, timeout=300):
-    """Run the `ridgelink` command as a user would (module form, this venv)."""
-    return subprocess.run([sys.executable, "-m", "sim.cli"] + [str(a) for a in args],
-                          cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    """Run the `ridgelink` command as a user would (module form, this venv).
+
+    A command still running at the timeout is asked where it is stuck (SIGUSR1:
+    the CLI's faulthandler prints every thread's stack) before it is killed,
+    and the failure shows that."""
+    p = subprocess.Popen([sys.executable, "-m", "sim.cli"] + [str(a) for a in args],
+                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        out, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        p.send_signal(signal.SIGUSR1)
+        try:
+            out, err = p.communicate(timeout=5)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            out, err = p.communicate()
+        p.kill()
+        p.wait()
+        raise AssertionError("ridgelink %s: still running after %d s; its stacks:\n%s"
+                             % (" ".join(map(str, args)), timeout, err[-6000:]))
+    return subprocess.CompletedProcess(p.args, p.returncode, out, err)
 
 
 def summary(out):

@@ -2,6 +2,10 @@
 seeds x every method) — runs.csv filled, report tables, plots, the
 lower bounds, and determinism."""
 import csv
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
@@ -9,6 +13,8 @@ from sim.studies import bounds as bounds_mod
 from sim import scenario
 from sim.running.configs import METHODS
 from sim.studies.sweep import read_rows, report, sweep
+from mpy import ROOT
+from runs import pid_alive
 
 TARGETS = (6, 10)
 SEEDS = 2
@@ -164,3 +170,40 @@ def test_progress_lines_and_bad_arguments(tmp_path):
                {"methods": ()}):
         with pytest.raises(ValueError):
             sweep(out_dir=tmp_path, progress=False, **kw)
+
+
+def _descendants(pid):
+    """Every process below pid (from /proc's children lists)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            with open("/proc/%d/task/%d/children" % (p, p)) as f:
+                kids = [int(k) for k in f.read().split()]
+        except OSError:
+            kids = []
+        out += kids
+        todo += kids
+    return out
+
+
+def test_ctrl_c_ends_a_sweep_and_its_workers(tmp_path):
+    p = subprocess.Popen([sys.executable, "-m", "sim.cli", "sweep", "--targets", "15",
+                          "--seeds", "2", "--jobs", "2", "--out", str(tmp_path)],
+                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        workers = []
+        deadline = time.monotonic() + 60
+        while len(workers) < 2 and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.2)
+            workers = _descendants(p.pid)
+        assert p.poll() is None and len(workers) >= 2, workers
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=30)
+    finally:
+        p.kill()
+        p.wait()
+    assert p.returncode != 0
+    assert "interrupted" in err, err[-500:]
+    time.sleep(0.5)
+    assert not [w for w in workers if pid_alive(w)]

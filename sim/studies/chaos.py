@@ -32,8 +32,6 @@ import os
 import pathlib
 import shlex
 import shutil
-import signal
-import sys
 import tempfile
 import time
 
@@ -41,7 +39,7 @@ import numpy as np
 
 from sim.faults.checker import passed
 from sim.faults.schedule import GNSS, PROCESS, RADIO, TRANSPORT, needs_zenoh
-from sim.studies.sweep import pool_context
+from sim.studies.sweep import pool_results
 
 INTENSITIES = ("low", "medium", "high", "extreme")
 _COUNT = {"low": (1, 2), "medium": (2, 3), "high": (3, 5), "extreme": (4, 6)}
@@ -269,11 +267,6 @@ COLUMNS = ("run", "seed", "faults", "transport", "safe", "live", "passed", "coll
            "violations", "folder", "command")
 
 
-def _worker_signals():
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def chaos(runs, seed, scenario=None, robots=None, targets=None, kinds=None, intensity="medium",
           jobs=None, out_dir="chaos", max_time=None, method="itinerary", progress=True):
     """Run the chaos study; returns the rows (ordered by run)."""
@@ -316,10 +309,9 @@ def chaos(runs, seed, scenario=None, robots=None, targets=None, kinds=None, inte
             rows.append(_task(sp))
             bar.update()
     else:
-        with pool_context().Pool(min(jobs, len(specs)), initializer=_worker_signals) as pool:
-            for row in pool.imap_unordered(_task, specs, chunksize=1):
-                rows.append(row)
-                bar.update()
+        for row in pool_results(_task, specs, jobs):
+            rows.append(row)
+            bar.update()
     rows.sort(key=lambda r: r["run"])
     wall = time.monotonic() - t0
     with open(out / "chaos.csv", "w", newline="") as f:

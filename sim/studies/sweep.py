@@ -153,6 +153,24 @@ def pool_context():
     return mp.get_context()
 
 
+def pool_results(fn, specs, jobs):
+    """fn over specs in a pool of worker processes, results as they finish.
+
+    The normal end closes the pool and joins its workers (each exits on the
+    pool's sentinel); only an error or Ctrl-C terminates them. Pool.terminate
+    with workers mid-exit can deadlock in the pool's own threads (CPython
+    issues 78178 and 96995), which once hung a finished sweep in CI."""
+    pool = pool_context().Pool(min(jobs, len(specs)), initializer=_worker_signals)
+    try:
+        yield from pool.imap_unordered(fn, specs, chunksize=1)
+        pool.close()
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
+
+
 def _worker_signals():
     # Workers are forked from the CLI, whose handlers turn SIGTERM into
     # KeyboardInterrupt (a traceback per worker when the pool ends them with
@@ -281,9 +299,8 @@ def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, m
         for spec in specs:
             take(_task(spec))
     else:
-        with pool_context().Pool(min(jobs, len(specs)), initializer=_worker_signals) as pool:
-            for res in pool.imap_unordered(_task, specs, chunksize=1):
-                take(res)
+        for res in pool_results(_task, specs, jobs):
+            take(res)
     wall = time.monotonic() - t0
 
     rows = []
