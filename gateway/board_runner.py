@@ -16,10 +16,11 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 import tty
 
-from gateway import serial_link
+from gateway import board_image, serial_link
 from gateway.serial_link import CMD, CONFIG, HELLO, TICK
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -62,20 +63,54 @@ def micropython_binary():
 
 
 class MicroPythonBoard:
-    """The unix-port MicroPython as a board on a pseudo-terminal."""
+    """The unix-port MicroPython as a board on a pseudo-terminal; image: a
+    board_image.Image (the heap; sources or .mpy files, built into a
+    folder of its own that close() removes)."""
 
-    def __init__(self, robot, nvs_path=None, heap="256K", log=None):
+    def __init__(self, robot, nvs_path=None, image=None, log=None):
+        image = image or board_image.Image()
+        self.tmp = None
+        path, main = ROOT, [UNIX_MAIN]
+        if image.mpy:
+            self.tmp = tempfile.mkdtemp(prefix="ridgelink-mpy-")
+            try:
+                board_image.build(self.tmp, board_image.UNIX_MODULES)
+            except board_image.ImageError as e:
+                shutil.rmtree(self.tmp, ignore_errors=True)
+                raise BoardError(str(e))
+            path, main = self.tmp, ["-m", "firmware.boards.unix_main"]
         self.master, slave = pty.openpty()
         tty.setraw(slave)
         tty.setraw(self.master)
-        cmd = [micropython_binary(), "-X", "heapsize=" + heap, UNIX_MAIN,
-               os.ttyname(slave), str(robot)]
+        cmd = [micropython_binary(), "-X", "heapsize=" + image.heap] + main + [
+            os.ttyname(slave), str(robot)]
         if nvs_path:
-            cmd.append(nvs_path)
-        env = dict(os.environ, MICROPYPATH=ROOT)
-        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log or sys.stderr,
-                                     stderr=subprocess.STDOUT, env=env, start_new_session=True)
+            cmd.append(os.path.abspath(nvs_path))      # (the board runs in its image folder)
+        env = dict(os.environ, MICROPYPATH=path)
+        # what the board prints goes to `log` (default stderr) when it ends,
+        # and its last line names why it stopped if it dies
+        self.log = log
+        self.told = False
+        self.out = tempfile.TemporaryFile()
+        # cwd: the image (MicroPython puts the working folder first on its
+        # path, and the sources there must not stand in for the .mpy files)
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=self.out,
+                                     stderr=subprocess.STDOUT, env=env, cwd=path,
+                                     start_new_session=True)
         os.close(slave)         # (the child has it open now)
+
+    def _printed(self):
+        self.out.seek(0)
+        return self.out.read().decode("utf-8", "replace")
+
+    def died(self):
+        """None while the board runs; else what it said last."""
+        rc = self.proc.poll()
+        if rc is None:
+            return None
+        lines = [ln.strip() for ln in self._printed().splitlines() if ln.strip()]
+        self.told = True        # (its last words are in the error: not echoed again)
+        return "the board stopped (status %d)%s" % (rc, ": " + lines[-1] if lines else "")
 
     def read(self, timeout_s):
         r, _, _ = select.select([self.master], [], [], timeout_s)
@@ -109,6 +144,14 @@ class MicroPythonBoard:
         except subprocess.TimeoutExpired:
             os.killpg(self.proc.pid, signal.SIGKILL)
             self.proc.wait()
+        if self.tmp:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+        text = self._printed()
+        self.out.close()
+        if text and not self.told:
+            log = self.log or sys.stderr       # (a text stream)
+            log.write(text)
+            log.flush()
 
 
 class BoardRunner:
@@ -132,6 +175,10 @@ class BoardRunner:
                 m = self.inbox.pop(0)
                 if want(m):
                     return m
+            died = getattr(self.line, "died", None)
+            why = died() if died else None
+            if why:
+                raise BoardError(why)
             left = deadline - time.monotonic()
             if left <= 0:
                 raise BoardError("no answer from the board within %.0f s (waiting for %s)"

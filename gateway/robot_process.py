@@ -121,7 +121,7 @@ class RobotProcess:
         try:
             if self.board[0] == "serial":
                 return SerialLine(self.board[1], self.board[2])
-            return MicroPythonBoard(self.id, nvs_path=self.nvs_path)
+            return MicroPythonBoard(self.id, nvs_path=self.nvs_path, image=self.board[1])
         except BoardError as e:
             raise RobotError("robot %d: %s" % (self.id, e))
 
@@ -204,8 +204,9 @@ def _ages_us(stamps):
 def main(robot, run, connect, timeout_s, nvs_path=None, board=None):
     """`ridgelink robot`; nvs_path: the file behind the firmware's
     non-volatile storage (survives a restart of the process); board: None
-    (the firmware runs here), ("serial", device, baud) or ("micropython",)
-    (the firmware runs on a board behind a serial link)."""
+    (the firmware runs here), ("serial", device, baud) or ("micropython",
+    image) (the firmware runs on a board behind a serial link; image: a
+    gateway.board_image.Image)."""
     proc = RobotProcess(robot, run, connect, timeout_s, nvs_path=nvs_path, board=board)
     signal.signal(signal.SIGINT, proc.stop)
     signal.signal(signal.SIGTERM, proc.stop)

@@ -56,6 +56,7 @@ def _parser():
     r.add_argument("--micropython", metavar="IDS",
                    help="run these robots (e.g. 1,3, or all) as the unix-port MicroPython "
                         "behind a serial link on a pseudo-terminal, as a board would run")
+    _image_args(r)
 
     w = sub.add_parser("sweep", help="many in-process runs: targets x seeds x methods, "
                                       "runs.csv + report.md (the paper's Tables 2-3)")
@@ -111,7 +112,26 @@ def _parser():
                     help="run the firmware on the unix-port MicroPython behind a serial "
                          "link on a pseudo-terminal (what run --micropython starts)")
     b.add_argument("--baud", type=int, default=115200, help="with --serial (default %(default)s)")
+    _image_args(b)
     return p
+
+
+def _image_args(p):
+    p.add_argument("--board-heap", metavar="SIZE",
+                   help="with --micropython: the MicroPython heap, e.g. 64K (default 256K)")
+    p.add_argument("--mpy", action="store_true",
+                   help="with --micropython: run the firmware from .mpy files compiled with "
+                        "mpy-cross, as deploy/board/install.py puts it on a board")
+
+
+def _image(a, with_micropython):
+    """The board_image.Image of --board-heap and --mpy (None without them)."""
+    from gateway.board_image import Image, ImageError
+    if a.board_heap is None and not a.mpy:
+        return None
+    if not with_micropython:
+        raise ImageError("--board-heap and --mpy go with --micropython")
+    return Image(a.board_heap, a.mpy)
 
 
 def _fail(msg):
@@ -121,15 +141,18 @@ def _fail(msg):
 
 
 def _robot(a):
+    from gateway.board_image import ImageError
     from gateway.robot_process import RobotError, main
     try:
         board = None
         if a.serial:
             board = ("serial", a.serial, a.baud)
         elif a.micropython:
-            board = ("micropython",)
+            board = ("micropython", _image(a, True))
+        else:
+            _image(a, False)
         return main(a.id, a.run, a.connect, a.timeout, nvs_path=a.nvs, board=board)
-    except RobotError as e:
+    except (RobotError, ImageError) as e:
         return _fail(e)
 
 
@@ -166,6 +189,7 @@ def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock=
     from sim.running.outputs import OutputError, prepare
     from sim.scenario import ScenarioError, load
     from sim.running.transport import RunError
+    from gateway.board_image import ImageError
     if method not in METHODS:
         return _fail("unknown method %r (choose from %s)" % (method, ", ".join(METHODS)))
     try:
@@ -177,13 +201,14 @@ def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock=
         if zenoh_kinds and transport != "zenoh":
             raise ScenarioError("fault %s needs robot processes: use --transport zenoh"
                                 % ", ".join(zenoh_kinds))
+        image = _image(a, bool(micropython)) if hasattr(a, "mpy") else None
         prepare(out)
         summary = run(sc, method, out, transport=transport, clock=clock, listen=listen,
                       external=external, tick_timeout_s=tick_timeout,
                       ready_timeout_s=ready_timeout, run_id=run_id,
                       zenoh_config=zenoh_config, micropython=_ids(micropython),
-                      progress=None if quiet else report.progress)
-    except (ScenarioError, RunError, OutputError) as e:
+                      image=image, progress=None if quiet else report.progress)
+    except (ScenarioError, RunError, OutputError, ImageError) as e:
         return _fail(e)
     except KeyboardInterrupt:
         sys.stderr.write("\nridgelink: interrupted; robot processes stopped\n")

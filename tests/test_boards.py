@@ -98,11 +98,15 @@ def test_micropython_robots_in_process(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     assert same_run(tmp_path / "cp", tmp_path / "mp")
     assert summary(tmp_path / "mp")["complete"]
+    # as deployed: the firmware from .mpy files (mpy-cross)
+    r = ridgelink(*args, "--micropython", "all", "--mpy", "--out", tmp_path / "mpy")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert same_run(tmp_path / "cp", tmp_path / "mpy")
 
 
 def _micropythons():
     out = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
-    return [ln for ln in out.splitlines() if "unix_main.py" in ln and "/dev/pts" in ln]
+    return [ln for ln in out.splitlines() if "unix_main" in ln and "/dev/pts" in ln]
 
 
 @pytest.mark.slow
@@ -110,9 +114,9 @@ def test_micropython_robots_over_zenoh(tmp_path):
     before = _micropythons()
     r = ridgelink("run", "paper", "--quiet", "--out", tmp_path / "cp")
     assert r.returncode == 0, r.stdout + r.stderr
-    for which in ("1,3", "all"):
+    for which, image in (("1,3", ()), ("all", ("--mpy", "--board-heap", "192K"))):
         out = tmp_path / which.replace(",", "_")
-        r = ridgelink("run", "paper", "--micropython", which, "--quiet", "--out", out)
+        r = ridgelink("run", "paper", "--micropython", which, *image, "--quiet", "--out", out)
         assert r.returncode == 0, r.stdout + r.stderr
         assert same_run(tmp_path / "cp", out), which
         s = summary(out)
@@ -141,7 +145,11 @@ def test_a_micropython_robot_killed_or_restarted(tmp_path):
 def test_board_errors_are_one_line(tmp_path):
     bad = [(("--micropython", "7"), "no robot 7"),
            (("--micropython", "1,x"), "--micropython"),
-           (("--micropython", "all", "--method", "rvo"), "CPython baseline")]
+           (("--micropython", "all", "--method", "rvo"), "CPython baseline"),
+           (("--micropython", "1", "--board-heap", "6x"), "--board-heap '6x'"),
+           (("--mpy",), "go with --micropython"),
+           # a board that runs out of memory says so at once, in one line
+           (("--micropython", "0", "--board-heap", "32K"), "MemoryError")]
     for extra, words in bad:
         r = ridgelink("run", "paper", "--transport", "inproc", "--out", tmp_path / "x", *extra)
         assert r.returncode == 2 and words in r.stderr and r.stderr.count("\n") == 1, r.stderr

@@ -10,7 +10,7 @@
 import select
 import sys
 
-from firmware.boards import memory
+from firmware.boards.devices import FileNvs
 from firmware.boards.hil import Board
 
 
@@ -44,25 +44,6 @@ class PtyPort:
 
     def write(self, buf):
         self.f.write(buf)
-
-
-class FileNvs(memory.Nvs):
-    """The record in a file, as in a board's flash filesystem (a write
-    replaces the file: allocates, once per completed spray)."""
-
-    def __init__(self, path):
-        memory.Nvs.__init__(self)
-        self.path = path
-        try:
-            with open(path, "rb") as f:
-                self.data = f.read()
-        except OSError:
-            pass                # a new board
-
-    def write(self, buf, n):
-        memory.Nvs.write(self, buf, n)
-        with open(self.path, "wb") as f:
-            f.write(self.data)
 
 
 def main(argv):

@@ -50,9 +50,10 @@ class RobotProcesses:
     (robot-<id>.log; a restarted robot appends to its log)."""
 
     def __init__(self, ids, run_id, endpoints, log_dir, links=None, timeout_s=None, nvs=False,
-                 micropython=()):
+                 micropython=(), image=None):
         self.run_id = run_id
         self.micropython = micropython  # these run their firmware on MicroPython
+        self.image = image              # ... as this board_image.Image
         self.endpoints = endpoints if isinstance(endpoints, dict) else {i: endpoints for i in ids}
         self.log_dir = log_dir
         self.links = links              # netns.Links: each robot in its own namespace
@@ -79,7 +80,7 @@ class RobotProcesses:
         if self.nvs:
             cmd += ["--nvs", self._nvs(i)]
         if i in self.micropython:
-            cmd += ["--micropython"]
+            cmd += ["--micropython"] + (self.image.args() if self.image else [])
         if self.links is not None:
             cmd = self.links.prefix(i) + cmd
         with open(self._log(i), "ab") as log:
@@ -175,10 +176,12 @@ def _joined(n):
 
 def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=None,
         external=False, tick_timeout_s=5.0, ready_timeout_s=30.0, progress=None,
-        on_started=None, run_id=None, zenoh_config=None, picture=True, micropython=()):
+        on_started=None, run_id=None, zenoh_config=None, picture=True, micropython=(),
+        image=None):
     """One run; returns its summary dict. Writes the run files into out_dir
     (field.png only with picture=True). micropython: ids of robots to run
-    as the unix-port MicroPython behind a serial link (or "all")."""
+    as the unix-port MicroPython behind a serial link (or "all"); image: how
+    they run (gateway.board_image.Image: heap, .mpy files)."""
     os.makedirs(out_dir, exist_ok=True)
     configs = robot_configs(scenario, method)
     ids = [c["robot"] for c in configs]
@@ -191,7 +194,7 @@ def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=N
                            % ", ".join(needs_zenoh(faults)))
         if clock != "lockstep":
             raise RunError("--transport inproc runs lockstep only")
-        t = InprocTransport(configs, micropython)
+        t = InprocTransport(configs, micropython, image)
         try:
             return Run(scenario, configs, t, out_dir, method, clock, progress, picture).run()
         finally:
@@ -249,7 +252,7 @@ def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=N
         else:
             procs = RobotProcesses(ids, run_id, endpoints, out_dir, links=links,
                                    timeout_s=_robot_timeout(faults), nvs="restart" in kinds,
-                                   micropython=micropython)
+                                   micropython=micropython, image=image)
         zt.attach(FaultActions(procs, links, router))
         if on_started:
             on_started(run_id, listen, procs)

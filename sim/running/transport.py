@@ -69,7 +69,7 @@ class RunError(Exception):
 class InprocTransport:
     name = "inproc"
 
-    def __init__(self, configs, micropython=()):
+    def __init__(self, configs, micropython=(), image=None):
         # robots in `micropython`: the unix-port MicroPython on a
         # pseudo-terminal, through the serial link (gateway/board_runner.py)
         self.runners = {}
@@ -77,7 +77,10 @@ class InprocTransport:
         try:
             for c in configs:
                 if c["robot"] in micropython:
-                    b = MicroPythonBoard(c["robot"])
+                    try:
+                        b = MicroPythonBoard(c["robot"], image=image)
+                    except BoardError as e:
+                        raise RunError("MicroPython robot %d: %s" % (c["robot"], e))
                     self.boards.append(b)
                     try:
                         self.runners[c["robot"]] = BoardRunner(c, b, c["robot"])
@@ -93,7 +96,10 @@ class InprocTransport:
         out = {}
         for i in sorted(inputs):
             nmea, rx = inputs[i]
-            out[i] = self.runners[i].step(tick, sim_ms, nmea, rx)
+            try:
+                out[i] = self.runners[i].step(tick, sim_ms, nmea, rx)
+            except BoardError as e:         # a MicroPython robot stopped
+                raise RunError("MicroPython robot %d at tick %d: %s" % (i, tick, e))
         return out
 
     def gone(self):
