@@ -42,7 +42,7 @@ def test_quick_bench_finishes_in_under_a_minute(quick):
         assert res["machine"][k]
     assert res["date"][:2] == "20"
     # the table names every section
-    for words in ("firmware tick", "lockstep", "realtime", "bench.json"):
+    for words in ("firmware tick", "fuel", "board image", "lockstep", "realtime", "bench.json"):
         assert words in r.stdout, r.stdout
 
 
@@ -63,6 +63,19 @@ def test_firmware_tick_section(quick):
             assert d["mismatches"] == 0, (name, c["peers"], d)
         if not have_mp:
             assert "not installed" in c["micropython"]["error"]
+        # fuel: WebAssembly instructions per tick on the 32-bit WASI build
+        f = c["fuel"]
+        assert "error" not in f, f
+        assert f["peers"] == c["peers"] and f["mismatches"] == 0, f
+        _positive(f["per_tick"], "fuel")
+        _positive(f["hal_per_tick"], "hal fuel")
+        assert f["heap_start_bytes"] > 1000 and f["heap_growth_bytes"] >= 0, f
+    f3, f15 = (c["fuel"]["per_tick"] for c in ft["cases"])
+    assert f15 > f3                                  # every peer's frame is work
+    im = quick[1]["image"]
+    assert im["modules"] > 10 and im["bytecode"] > 10000, im
+    for arch in ("xtensawin", "armv6m", "armv7m"):
+        assert im["native_" + arch] > im["bytecode"], (arch, im)
     fb = ft["frame_bytes"]
     assert 10 <= fb["min"] <= fb["mean"] <= fb["max"] <= 48
     r = ft["ratios"]

@@ -28,6 +28,7 @@ import time
 
 import firmware
 from sim.running.configs import robot_configs
+from sim.studies import fuel
 from sim.running.engine import DECISIONS, Run
 from sim.running.launcher import run as launch
 from sim.scenario import load
@@ -179,6 +180,11 @@ def firmware_tick(cfg, out):
                 continue
             _say("firmware tick, %d peers: %s" % (peers, name))
             case[name] = _tickbench(cmd, env, folder, cfg["tick_repeats"])
+        _say("firmware tick, %d peers: fuel on the 32-bit WASI MicroPython" % peers)
+        try:
+            case["fuel"] = fuel.fuel(folder)
+        except (fuel.FuelError, ImportError) as e:
+            case["fuel"] = {"error": str(e)}
         if "error" in case["cpython"]:
             raise BenchError("firmware tick under CPython: %s" % case["cpython"]["error"])
         cases.append(case)
@@ -292,6 +298,11 @@ def bench(quick=False, out="bench"):
            "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()}}
     _write(out, res)
     res["firmware_tick"] = firmware_tick(cfg, out)
+    _say("board image: .mpy sizes")
+    try:
+        res["image"] = fuel.image_sizes()
+    except Exception as e:          # (mpy-cross missing or failing)
+        res["image"] = {"error": str(e)}
     mp = [c["micropython"] for c in res["firmware_tick"]["cases"]
           if "version" in c["micropython"]]
     res["machine"]["micropython"] = mp[0]["version"] if mp else None
@@ -358,6 +369,32 @@ def table(res):
     pk = [k for k in r if k.endswith("_peers")][0]
     L.append("%6s %13s %20s %20s" % (pk.replace("_over_", "/").replace("_peers", ""), "",
                                      _x(r[pk]["cpython"]), _x(r[pk]["micropython"])))
+    fu = [c for c in ft["cases"] if "per_tick" in c.get("fuel", {})]
+    if fu:
+        w, n = fu[0]["fuel"]["window"]
+        L.append("fuel (WebAssembly instructions) per tick on the 32-bit WASI MicroPython, "
+                 "ticks %d-%d: %s; the HAL's copying (not counted) %s; firmware heap after "
+                 "start %s bytes, +%s over the window" % (
+                     w, w + n - 1,
+                     ", ".join("%.2f M (%d peers)" % (c["fuel"]["per_tick"] / 1e6, c["peers"])
+                               for c in fu),
+                     ", ".join("%.2f M" % (c["fuel"]["hal_per_tick"] / 1e6) for c in fu),
+                     "/".join(str(c["fuel"]["heap_start_bytes"]) for c in fu),
+                     "/".join(str(c["fuel"]["heap_growth_bytes"]) for c in fu)))
+    for c in ft["cases"]:
+        if "error" in c.get("fuel", {}):
+            L.append("fuel, %d peers: %s" % (c["peers"], c["fuel"]["error"]))
+        elif c.get("fuel", {}).get("mismatches"):
+            L.append("fuel, %d peers: the replay differs from the recorded run in %d ticks"
+                     % (c["peers"], c["fuel"]["mismatches"]))
+    im = res.get("image", {})
+    if "bytecode" in im:
+        L.append("board image (%d modules): %d bytes of .mpy bytecode; native code: %s" % (
+            im["modules"], im["bytecode"], ", ".join(
+                "%s %d" % (k[len("native_"):], v) for k, v in im.items()
+                if k.startswith("native_"))))
+    elif "error" in im:
+        L.append("board image: %s" % im["error"])
     fb = ft["frame_bytes"]
     if fb:
         L.append("itinerary frames: %d-%d bytes, mean %.1f, over %d frames" % (
