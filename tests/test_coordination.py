@@ -18,7 +18,7 @@ from runs import assert_clean
 from sim.faults.checker import one_line
 from sim.running.launcher import run
 from sim.scenario import ScenarioError, builtin_names, from_dict, load
-from sim.studies.sweep import pool_context
+from sim.studies.sweep import pool_results
 from test_faults_runs import track
 
 SCENARIOS = pathlib.Path(__file__).parent / "scenarios" / "coordination"
@@ -66,9 +66,8 @@ def check(s, out=None):
 def check_all(jobs, workers=2):
     """Run {label: (scenario, out)} on both cores; every run must be clean."""
     labels = list(jobs)
-    # (not fork: this process may have run Zenoh sessions, see pool_context)
-    with pool_context().Pool(workers) as pool:
-        results = pool.map(execute, [jobs[k] for k in labels], chunksize=1)
+    # (not fork: this process may have run Zenoh sessions, see sweep.pool_context)
+    results = list(pool_results(execute, [jobs[k] for k in labels], workers, ordered=True))
     bad = []
     for label, s in zip(labels, results):
         try:

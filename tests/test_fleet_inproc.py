@@ -10,7 +10,7 @@ import pytest
 
 from sim.running.launcher import run
 from sim.scenario import load
-from sim.studies.sweep import pool_context
+from sim.studies.sweep import pool_results
 
 pytestmark = pytest.mark.slow
 
@@ -30,8 +30,7 @@ def one(case):
 
 def test_fleet_runs_are_safe_and_complete():
     # (a forked pool could hang after Zenoh sessions ran in this process)
-    with pool_context().Pool(2) as pool:
-        results = pool.map(one, CASES, chunksize=1)
+    results = list(pool_results(one, CASES, 2, ordered=True))
     bad = [(case, s) for case, s in results
            if s["collisions"] or s["crop_damage"] or not s["complete"]
            or s["targets_sprayed"] != s["targets_total"]]

@@ -153,8 +153,9 @@ def pool_context():
     return mp.get_context()
 
 
-def pool_results(fn, specs, jobs):
-    """fn over specs in a pool of worker processes, results as they finish.
+def pool_results(fn, specs, jobs, ordered=False):
+    """fn over specs in a pool of worker processes, results as they finish
+    (ordered: in the order of specs).
 
     The normal end closes the pool and joins its workers (each exits on the
     pool's sentinel); only an error or Ctrl-C terminates them. Pool.terminate
@@ -162,7 +163,7 @@ def pool_results(fn, specs, jobs):
     issues 78178 and 96995), which once hung a finished sweep in CI."""
     pool = pool_context().Pool(min(jobs, len(specs)), initializer=_worker_signals)
     try:
-        yield from pool.imap_unordered(fn, specs, chunksize=1)
+        yield from (pool.imap if ordered else pool.imap_unordered)(fn, specs, chunksize=1)
         pool.close()
     except BaseException:
         pool.terminate()
