@@ -28,6 +28,9 @@ def _parser():
     r.add_argument("--robots", type=int, help="number of robots (overrides the file)")
     r.add_argument("--targets", type=int, help="number of random targets (overrides the file)")
     r.add_argument("--seed", type=int, help="target seed (overrides the file)")
+    r.add_argument("--assignment", choices=("random", "balanced"),
+                   help="how the targets are split among the robots: random (the paper's) or "
+                        "balanced (contiguous rows, the longest route as short as can be)")
     r.add_argument("--radio-loss", type=float, metavar="P",
                    help="probability a frame is lost per receiver (overrides [radio] loss)")
     r.add_argument("--radio-delay", type=float, metavar="S",
@@ -65,6 +68,9 @@ def _parser():
     w.add_argument("--seed-base", type=int, default=1, help="first seed (seeds S..S+N-1)")
     w.add_argument("--methods", help="comma-separated methods (default: all)")
     w.add_argument("--robots", type=int, help="number of robots (overrides the scenario)")
+    w.add_argument("--assignment", choices=("random", "balanced"),
+                   help="how the targets are split among the robots: random (the paper's) or "
+                        "balanced (contiguous rows, the longest route as short as can be)")
     w.add_argument("--scenario", default=None, help="scenario file or name (default: paper)")
     w.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
     w.add_argument("--max-time", type=float, metavar="S",
@@ -193,7 +199,8 @@ def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock=
     if method not in METHODS:
         return _fail("unknown method %r (choose from %s)" % (method, ", ".join(METHODS)))
     try:
-        sc = load(scenario_path, robots=robots, targets=targets, seed=seed)
+        sc = load(scenario_path, robots=robots, targets=targets, seed=seed,
+                  assignment=getattr(a, "assignment", None))
         _radio(sc, a)
         max_time(sc, getattr(a, "max_time", None))
         sc.add_faults(getattr(a, "fault", []))
@@ -250,7 +257,7 @@ def _sweep(a):
             return _fail("--max-time = %r: must be a number > 0 (seconds of sim time)" % a.max_time)
         sweep(a.scenario, targets=targets, seeds=a.seeds, seed_base=a.seed_base,
               methods=methods, robots=a.robots, out_dir=a.out, jobs=a.jobs,
-              max_time=a.max_time)
+              max_time=a.max_time, assignment=a.assignment)
     except ValueError as e:
         return _fail(e)
     except KeyboardInterrupt:

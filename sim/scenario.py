@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 FIXES = ("rtk", "float", "dgps", "gps", "none")
-ASSIGNMENTS = ("random", "explicit")
+ASSIGNMENTS = ("random", "explicit", "balanced")
 BUILTINS = ("paper", "rotated", "headon")
 _TOL = 1e-3          # m: tolerance of "on a row line" / "inside the field"
 _LANE_MARGIN = 0.2   # m: headland >= 2 * radius + this
@@ -113,7 +113,7 @@ class Robots:
 class Targets:
     count: int
     seed: int
-    assignment: str       # "random" | "explicit"
+    assignment: str       # "random" | "explicit" | "balanced" (sim/assign.py)
     points: list[tuple[float, float]] = _dcfield(default_factory=list)
     owners: list[int] = _dcfield(default_factory=list)
 
@@ -342,13 +342,13 @@ def _pairs(ctx, sec, key, v):
 
 # ---------------------------------------------------------------- loading
 
-def load(path=None, *, robots=None, targets=None, seed=None) -> Scenario:
+def load(path=None, *, robots=None, targets=None, seed=None, assignment=None) -> Scenario:
     """Load a scenario.
 
     ``path``: None (the paper scenario), a file path, or a builtin name
     ("paper", "rotated", "headon") when no such file exists.
-    ``robots`` / ``targets`` / ``seed``: the CLI overrides ``--robots N``,
-    ``--targets N``, ``--seed S``.
+    ``robots`` / ``targets`` / ``seed`` / ``assignment``: the CLI overrides
+    ``--robots N``, ``--targets N``, ``--seed S``, ``--assignment A``.
     """
     if path is None:
         p, label, source = paper_path(), "paper.toml", "paper"
@@ -369,10 +369,11 @@ def load(path=None, *, robots=None, targets=None, seed=None) -> Scenario:
     raw = _read_toml(p, label)
     default_name = pathlib.Path(str(path)).stem if path is not None else "paper"
     return _build(raw, _Ctx(label), source, default_name,
-                  robots=robots, targets=targets, seed=seed)
+                  robots=robots, targets=targets, seed=seed, assignment=assignment)
 
 
-def from_dict(d: dict, *, source="<dict>", robots=None, targets=None, seed=None) -> Scenario:
+def from_dict(d: dict, *, source="<dict>", robots=None, targets=None, seed=None,
+              assignment=None) -> Scenario:
     """Build a scenario from a TOML-shaped dict (e.g. ``Scenario.to_dict()`` output).
 
     Random targets are regenerated from the seed (identical to the originals)."""
@@ -381,14 +382,15 @@ def from_dict(d: dict, *, source="<dict>", robots=None, targets=None, seed=None)
     d = dict(d)
     src = d.pop("source", source)
     t = d.get("targets")
-    if isinstance(t, dict) and t.get("assignment") == "random":
+    if isinstance(t, dict) and t.get("assignment") in ("random", "balanced"):
         t = dict(t)
-        t.pop("points", None)
-        t.pop("owners", None)
+        if t.get("assignment") == "random":
+            t.pop("points", None)
+        t.pop("owners", None)           # (a balanced split of the points is made again)
         d["targets"] = t
     name = d.get("name", "scenario")
     return _build(d, _Ctx(str(source)), str(src), name if isinstance(name, str) else "scenario",
-                  robots=robots, targets=targets, seed=seed)
+                  robots=robots, targets=targets, seed=seed, assignment=assignment)
 
 
 def _sections(raw: dict, ctx: _Ctx) -> dict:
@@ -414,7 +416,9 @@ def _sections(raw: dict, ctx: _Ctx) -> dict:
     return got
 
 
-def _build(raw, ctx, source, default_name, *, robots=None, targets=None, seed=None):
+def _build(raw, ctx, source, default_name, *, robots=None, targets=None, seed=None,
+           assignment=None):
+    assignment_override = assignment
     got = _sections(raw, ctx)
     paper = _paper_raw()
 
@@ -541,8 +545,19 @@ def _build(raw, ctx, source, default_name, *, robots=None, targets=None, seed=No
                           "conflicts with the explicit points given (use \"explicit\" or drop points)")
         if assignment == "explicit" and not has_points:
             raise ctx.err(S, "assignment", assignment, "needs points = [[x, y], ...] and owners = [...]")
+        if assignment == "balanced" and "owners" in ts:
+            raise ctx.err(S, "owners", ts["owners"],
+                          "conflicts with assignment = \"balanced\" (the split is computed)")
     else:
         assignment = "explicit" if has_points else "random"
+    if assignment_override is not None:
+        if assignment_override not in ("random", "balanced"):
+            raise ScenarioError(f"--assignment {_fmt(assignment_override)}: must be random or "
+                                "balanced")
+        if assignment_override == "random" and has_points:
+            raise ScenarioError(f"--assignment random: {ctx.label} gives its own points "
+                                "(use --assignment balanced, or --targets N for random ones)")
+        assignment = assignment_override
     if "owners" in ts and not has_points:
         raise ctx.err(S, "owners", ts["owners"], "given without points")
     if "count" in ts or not has_points:
@@ -553,7 +568,12 @@ def _build(raw, ctx, source, default_name, *, robots=None, targets=None, seed=No
         tcount = None
     points: list = []
     owners: list = []
-    if has_points:
+    if has_points and assignment == "balanced":
+        points = _pairs(ctx, S, "points", ts["points"])
+        if tcount is not None and tcount != len(points):
+            raise ctx.err(S, "count", tcount, f"does not match the {len(points)} points given")
+        tcount = len(points)
+    elif has_points:
         points = _pairs(ctx, S, "points", ts["points"])
         if "owners" not in ts:
             raise ctx.err(S, "points", ts["points"], "needs owners = [robot index, ...] of the same length")
@@ -571,13 +591,26 @@ def _build(raw, ctx, source, default_name, *, robots=None, targets=None, seed=No
         n = _int(ctx, S, "count", targets, "--targets")
         if n < 0:
             raise ctx.err(S, "count", n, "must be >= 0", "--targets")
-        if not (assignment == "explicit" and n == tcount):
-            assignment, tcount, points, owners = "random", n, [], []
+        if not (assignment != "random" and has_points and n == tcount):
+            tcount, points, owners = n, [], []
+            has_points = False
+            if assignment != "balanced":
+                assignment = "random"
+    if assignment == "balanced" and not has_points:
+        if tcount > 0 and L <= 1.0 + 1e-9:
+            raise ctx.err("field", "b1", list(b1),
+                          f"rows are {L:g} m long: random targets need rows longer than 1 m")
+        points, _ = _random_targets(fld, tcount, count, tseed)
     if assignment == "random":
         if tcount > 0 and L <= 1.0 + 1e-9:
             raise ctx.err("field", "b1", list(b1),
                           f"rows are {L:g} m long: random targets need rows longer than 1 m")
         points, owners = _random_targets(fld, tcount, count, tseed)
+    elif assignment == "balanced":
+        for i, p in enumerate(points):
+            why = _outside(fld, p)
+            if why:
+                raise ctx.err(S, f"points[{i}]", list(p), f"target {why}")
     else:
         for i, o in enumerate(owners):
             if not 0 <= o < count:
@@ -655,8 +688,12 @@ def _build(raw, ctx, source, default_name, *, robots=None, targets=None, seed=No
             return ScenarioError(f"{ctx.label}: {where} = {_fmt(value)}: {why}")
         faults = schedule.validate(raw["faults"], count, ferr)
 
-    return Scenario(name=name, source=source, field=fld, robots=rob, targets=tgt,
-                    timing=tim, radio=rad, gnss=gn, seed=run_seed, faults=faults)
+    sc = Scenario(name=name, source=source, field=fld, robots=rob, targets=tgt,
+                  timing=tim, radio=rad, gnss=gn, seed=run_seed, faults=faults)
+    if tgt.assignment == "balanced":
+        from sim.assign import balanced_owners
+        tgt.owners = balanced_owners(sc)
+    return sc
 
 
 def resolved_toml(sc: Scenario) -> str:

@@ -123,7 +123,7 @@ class Progress:
 def _scenario(spec):
     from sim.scenario import load
     sc = load(spec["scenario"], robots=spec["robots"], targets=spec["targets"],
-              seed=spec["seed"])
+              seed=spec["seed"], assignment=spec.get("assignment"))
     if spec.get("max_time"):
         sc.timing.max_time = spec["max_time"]
     return sc
@@ -240,7 +240,8 @@ def _cost(spec):
 
 
 def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, methods=None,
-          robots=None, out_dir="sweep", jobs=None, progress=True, max_time=None):
+          robots=None, out_dir="sweep", jobs=None, progress=True, max_time=None,
+          assignment=None):
     """Run every (targets, seed, method) in-process on ``jobs`` worker processes
     (default: all cores), write runs.csv, the per-run summaries and the report;
     return the rows, ordered by (targets, seed, method order)."""
@@ -263,7 +264,7 @@ def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, m
     seed_list = list(range(int(seed_base), int(seed_base) + int(seeds)))
     if scenario_path is not None:
         scenario_path = str(scenario_path)
-    base = load(scenario_path, robots=robots)        # errors early, names the file
+    base = load(scenario_path, robots=robots, assignment=assignment)   # errors early
     n_robots = base.robots.count
     jobs = max(1, int(jobs or os.cpu_count() or 1))
     out = pathlib.Path(out_dir)
@@ -273,7 +274,7 @@ def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, m
     for t in targets:
         for s in seed_list:
             common = {"scenario": scenario_path, "robots": robots, "targets": t, "seed": s,
-                      "max_time": max_time}
+                      "max_time": max_time, "assignment": assignment}
             for m in methods:
                 specs.append(dict(common, kind="run", method=m))
             if "single" not in methods:
@@ -308,7 +309,7 @@ def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, m
     for t in targets:
         for s in seed_list:
             sc = _scenario({"scenario": scenario_path, "robots": robots, "targets": t,
-                            "seed": s, "max_time": max_time})
+                            "seed": s, "max_time": max_time, "assignment": assignment})
             single = runs[(t, s, "single")]["makespan_s"]
             solo = [solos[(t, s, i)] for i in range(n_robots)]
             b = bounds(sc, single, solo=solo)
@@ -327,6 +328,7 @@ def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, m
         "date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
         "scenario": scenario_path or "paper", "scenario_name": base.name,
         "robots": n_robots, "targets": targets, "seeds": seed_list, "methods": methods,
+        "assignment": base.targets.assignment,
         "jobs": jobs, "tasks": len(specs), "wall_s": round(wall, 1),
     }
     with open(out / "sweep.json", "w") as f:
@@ -453,6 +455,8 @@ def report(rows, out_dir, meta=None):
                                       .isoformat(timespec="seconds")))
     L.append("- scenario: %s" % meta.get("scenario", "?"))
     L.append("- robots: %d (method `single`: 1)" % robots)
+    if meta.get("assignment"):
+        L.append("- targets split among the robots: %s" % meta["assignment"])
     L.append("- seeds: %s (%d)" % (_span(seeds), len(seeds)))
     L.append("- target counts: %s" % ", ".join(str(t) for t in tcounts))
     L.append("- methods: %s" % ", ".join(methods))
