@@ -18,18 +18,22 @@ contiguous blocks keep them to the headland lanes.
 import math
 
 from firmware.boards.hil import config_from_dict
-from firmware.plan import global_path, route
+from firmware.plan import LocalPath, global_path, route
 
 
 def route_time(cfg, targets, turn_rate_deg):
     """Estimated seconds for the robot of firmware Config cfg to work
     `targets` (world mm) alone, from its garage and back."""
+    if not targets:
+        return 0.0
+    return _paths_time(cfg, global_path(cfg.plm, targets, cfg.first_direction),
+                       len(targets), turn_rate_deg)
+
+
+def _paths_time(cfg, paths, n_targets, turn_rate_deg):
     plm = cfg.plm
     gs = plm.s_of(cfg.garage[0], cfg.garage[1])
     gt = plm.t_of(cfg.garage[0], cfg.garage[1])
-    if not targets:
-        return 0.0
-    paths = global_path(plm, targets, cfg.first_direction)
     wps = route(plm, paths, (gs, gt), (gs, gt), cfg.lane_offset)
     length = 0.0
     turns = 0.0
@@ -45,12 +49,53 @@ def route_time(cfg, targets, turn_rate_deg):
             length += d
         s, t = w[0], w[1]
     return (length / cfg.speed + math.degrees(turns) / turn_rate_deg
-            + len(targets) * cfg.spray_ms / 1000.0)
+            + n_targets * cfg.spray_ms / 1000.0)
+
+
+class _Rows:
+    """The targets of each row in working order both ways, sorted once, so
+    that a block of rows becomes global_path's local paths without
+    regrouping (the same paths: rows in order, directions alternating from
+    the robot's first direction, targets ordered along it, ties kept)."""
+
+    def __init__(self, plm, rows, by_row, mm):
+        self.rows = rows
+        self.n = [len(by_row[j]) for j in rows]
+        self.way = []
+        for j in rows:
+            pts = [mm[k] for k in by_row[j]]
+            s_of = [plm.s_of(p[0], p[1]) for p in pts]
+            a = [pts[i] for i in sorted(range(len(pts)), key=lambda i: s_of[i])]
+            b = [pts[i] for i in sorted(range(len(pts)), key=lambda i: -s_of[i])]
+            self.way.append((a, b))
+
+    def time(self, cfg, a, b, turn):
+        paths, d = [], cfg.first_direction
+        for k in range(a, b):
+            paths.append(LocalPath(self.rows[k], d, self.way[k][d]))
+            d = 1 - d
+        return _paths_time(cfg, paths, sum(self.n[a:b]), turn)
+
+
+_CACHE = {}
 
 
 def balanced_owners(sc):
     """The owners (robot index per target of sc.targets.points) of the
-    balanced split of scenario sc."""
+    balanced split of scenario sc (cached per process: a sweep loads the
+    same scenario for each of its runs)."""
+    import json
+    d = sc.to_dict()
+    d["targets"].pop("owners", None)
+    for k in ("name", "source", "seed", "radio", "gnss"):
+        d.pop(k, None)
+    key = json.dumps(d, sort_keys=True)
+    if key not in _CACHE:
+        _CACHE[key] = _balanced(sc)
+    return list(_CACHE[key])
+
+
+def _balanced(sc):
     from sim.running.configs import robot_configs
     pts = list(sc.targets.points)
     n = sc.robots.count
@@ -66,14 +111,14 @@ def balanced_owners(sc):
     # robots across the rows, as their garages stand (ties: lower index first)
     order = sorted(range(n), key=lambda i: (plm.t_of(*cfgs[i].garage), i))
     turn = float(sc.robots.turn_rate)
+    blocks = _Rows(plm, rows, by_row, mm)
     memo = {}
 
     def cost(r, a, b):
         # robot order[r] working rows[a:b]
         key = (r, a, b)
         if key not in memo:
-            tg = [mm[k] for j in rows[a:b] for k in by_row[j]]
-            memo[key] = route_time(cfgs[order[r]], tg, turn)
+            memo[key] = blocks.time(cfgs[order[r]], a, b, turn)
         return memo[key]
 
     cuts = _partition(len(rows), n, cost)

@@ -63,11 +63,13 @@ def _parser():
 
     w = sub.add_parser("sweep", help="many in-process runs: targets x seeds x methods, "
                                       "runs.csv + report.md (the paper's Tables 2-3)")
-    w.add_argument("--targets", default="15,25,35,45", help="target counts (default %(default)s)")
+    w.add_argument("--targets", help="target counts (default 15,25,35,45; with several "
+                                      "--robots: one count, default the scenario's)")
     w.add_argument("--seeds", type=int, default=10, help="seeds per target count (default 10)")
     w.add_argument("--seed-base", type=int, default=1, help="first seed (seeds S..S+N-1)")
     w.add_argument("--methods", help="comma-separated methods (default: all)")
-    w.add_argument("--robots", type=int, help="number of robots (overrides the scenario)")
+    w.add_argument("--robots", help="number of robots (overrides the scenario); several, "
+                                     "e.g. 1,2,4,8,16: a scaling study (scaling.md, .png)")
     w.add_argument("--assignment", choices=("random", "balanced"),
                    help="how the targets are split among the robots: random (the paper's) or "
                         "balanced (contiguous rows, the longest route as short as can be)")
@@ -246,12 +248,19 @@ def _ids(text):
 def _sweep(a):
     from sim.studies.sweep import sweep
     try:
-        targets = tuple(int(v) for v in a.targets.split(",") if v.strip())
+        targets = tuple(int(v) for v in (a.targets or "15,25,35,45").split(",") if v.strip())
     except ValueError:
         return _fail("--targets %r: give comma-separated integers" % a.targets)
     methods = tuple(m.strip() for m in a.methods.split(",")) if a.methods else None
-    if a.robots is not None and a.robots < 1:
-        return _fail("--robots must be >= 1, got %d" % a.robots)
+    try:
+        robots = [int(v) for v in a.robots.split(",")] if a.robots else [None]
+    except ValueError:
+        return _fail("--robots %r: give an integer, or comma-separated ones" % a.robots)
+    if any(n is not None and n < 1 for n in robots):
+        return _fail("--robots must be >= 1, got %s" % a.robots)
+    if len(robots) > 1:
+        return _scaling(a, robots, methods)
+    a.robots = robots[0]
     try:
         if a.max_time is not None and not (math.isfinite(a.max_time) and a.max_time > 0):
             return _fail("--max-time = %r: must be a number > 0 (seconds of sim time)" % a.max_time)
@@ -264,6 +273,32 @@ def _sweep(a):
         sys.stderr.write("\nridgelink: interrupted\n")
         return 130
     print("runs.csv and report.md in %s" % os.path.abspath(a.out))
+    return 0
+
+
+def _scaling(a, robots, methods):
+    from sim.studies.scaling import scaling
+    if methods and len(methods) != 1:
+        return _fail("--methods: a scaling study (several --robots) runs one method")
+    method = methods[0] if methods else "itinerary"
+    try:
+        targets = [int(v) for v in a.targets.split(",")] if a.targets else [None]
+    except ValueError:
+        return _fail("--targets %r: give an integer" % a.targets)
+    if len(targets) != 1:
+        return _fail("--targets: a scaling study (several --robots) takes one target count")
+    try:
+        if a.max_time is not None and not (math.isfinite(a.max_time) and a.max_time > 0):
+            return _fail("--max-time = %r: must be a number > 0 (seconds of sim time)" % a.max_time)
+        scaling(a.scenario, robots, targets=targets[0], seeds=a.seeds, seed_base=a.seed_base,
+                method=method, assignment=a.assignment, out_dir=a.out, jobs=a.jobs,
+                max_time=a.max_time)
+    except ValueError as e:
+        return _fail(e)
+    except KeyboardInterrupt:
+        sys.stderr.write("\nridgelink: interrupted\n")
+        return 130
+    print("runs.csv, scaling.md and scaling.png in %s" % os.path.abspath(a.out))
     return 0
 
 

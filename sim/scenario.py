@@ -34,7 +34,7 @@ __all__ = [
 
 FIXES = ("rtk", "float", "dgps", "gps", "none")
 ASSIGNMENTS = ("random", "explicit", "balanced")
-BUILTINS = ("paper", "rotated", "headon")
+BUILTINS = ("paper", "rotated", "headon", "large")
 _TOL = 1e-3          # m: tolerance of "on a row line" / "inside the field"
 _LANE_MARGIN = 0.2   # m: headland >= 2 * radius + this
 # m: garages at least 2 * radius + this apart, so that a robot parks beside a

@@ -151,3 +151,20 @@ def test_a_balanced_fleet_is_safe_and_much_faster(tmp_path):
     resolved = (tmp_path / "b" / "scenario.toml").read_text()
     assert 'assignment = "explicit"' in resolved and json.dumps(
         load("paper", targets=35, seed=12, assignment="balanced").targets.owners) in resolved
+
+
+def test_blocks_of_rows_cost_what_the_planner_says():
+    # the DP's per-block time (rows sorted once) equals route_time on the
+    # block's targets (global_path regrouping them)
+    from sim.assign import _Rows
+    sc = load("paper", targets=45, seed=8)
+    cfgs = [config_from_dict(dict(c, targets=[])) for c in robot_configs(sc, "itinerary")]
+    plm = cfgs[0].plm
+    mm = [(int(round(p[0] * 1000)), int(round(p[1] * 1000))) for p in sc.targets.points]
+    rows = sorted({plm.nearest_row(*p) for p in mm})
+    by = {j: [k for k in range(len(mm)) if plm.nearest_row(*mm[k]) == j] for j in rows}
+    blocks = _Rows(plm, rows, by, mm)
+    for r in range(4):
+        for a, b in ((0, 3), (2, 9), (5, len(rows)), (0, len(rows))):
+            tg = [mm[k] for j in rows[a:b] for k in by[j]]
+            assert blocks.time(cfgs[r], a, b, 90.0) == route_time(cfgs[r], tg, 90.0), (r, a, b)
