@@ -394,8 +394,35 @@ def decode_into(buf, n, it):
     """
     if not _buf_ok(buf, n):
         return False
+    if _MEMO is not None:
+        return _decode_memo(buf, n, it)
     if not _parse(buf, n - 3) or not _crc_ok(buf, n) or not _echo_ok():
         return False
+    _store(it)
+    return True
+
+
+# On a CPython host many firmware instances share one process (the sim's
+# in-process transport, the sweeps): every robot decodes the same frame
+# each tick, so the values of a frame are kept by its bytes and each frame
+# is parsed once per process. The same result as parsing it: decoding is a
+# function of the bytes alone. (Not on MicroPython: the key would allocate.)
+_MEMO = None if _IS_MP else {}
+_MEMO_MAX = 16384
+
+
+def _decode_memo(buf, n, it):
+    key = bytes(buf[0:n])
+    v = _MEMO.get(key)
+    if v is None:
+        ok = _parse(buf, n - 3) and _crc_ok(buf, n) and _echo_ok()
+        v = tuple(_vals) if ok else ()
+        if len(_MEMO) >= _MEMO_MAX:
+            _MEMO.clear()
+        _MEMO[key] = v
+    if not v:
+        return False
+    _vals[:] = v
     _store(it)
     return True
 

@@ -10,8 +10,7 @@ import pytest
 
 from firmware.boards.hil import config_from_dict
 from runs import ridgelink, summary
-from sim import scenario
-from sim.assign import _partition, balanced_owners, route_time
+from sim.assign import _partition, route_time
 from sim.running.configs import robot_configs
 from sim.scenario import ScenarioError, from_dict, load, resolved_toml
 from sim.studies.bounds import solo_time
@@ -143,11 +142,13 @@ def test_a_balanced_fleet_is_safe_and_much_faster(tmp_path):
             "--quiet")
     r = ridgelink(*args, "--assignment", "balanced", "--out", tmp_path / "b")
     assert r.returncode == 0, r.stderr
-    r = ridgelink(*args, "--method", "single", "--out", tmp_path / "one")
-    assert r.returncode == 0, r.stderr
-    b, one = summary(tmp_path / "b"), summary(tmp_path / "one")
+    b = summary(tmp_path / "b")
     assert b["collisions"] == 0 and b["crop_damage"] == 0 and b["complete"]
-    assert b["makespan_s"] <= 0.40 * one["makespan_s"], (b["makespan_s"], one["makespan_s"])
+    # one robot with every target: its route time (= its run, see above)
+    sc = load("paper", targets=35, seed=12)
+    c0 = robot_configs(sc, "single")[0]
+    one = route_time(config_from_dict(c0), [tuple(p) for p in c0["targets"]], 90.0)
+    assert b["makespan_s"] <= 0.40 * one, (b["makespan_s"], one)
     resolved = (tmp_path / "b" / "scenario.toml").read_text()
     assert 'assignment = "explicit"' in resolved and json.dumps(
         load("paper", targets=35, seed=12, assignment="balanced").targets.owners) in resolved

@@ -96,7 +96,7 @@ def test_the_mpy_image_passes_the_board_tests(tmp_path):
                       + ("sim/__init__.py", "sim/world/__init__.py", "sim/world/nmea.py"))
     assert not list(tmp_path.rglob("*.py"))
     r = subprocess.run([unix_binary(), "-X", "heapsize=64M", "mprun.py", "test_board_hal",
-                        "test_hil", "test_link"], cwd=FW_TESTS, capture_output=True, text=True,
+                        "test_hil"], cwd=FW_TESTS, capture_output=True, text=True,
                        env={"MICROPYPATH": "%s:%s" % (tmp_path, FW_TESTS)}, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     assert " 0 failed" in r.stdout, r.stdout

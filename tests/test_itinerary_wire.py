@@ -433,8 +433,10 @@ def test_crc_detects_every_error_up_to_three_bits_at_every_frame_length():
                 assert sa ^ syn[b] not in have, (n, a, b)
 
 
-def test_every_three_bit_flip_of_a_paper_frame_is_rejected():
+def test_every_three_bit_flip_of_a_paper_frame_is_rejected(monkeypatch):
     # 32 bytes: all C(256, 3) = 2 763 520 patterns through decode_into
+    # (the parser itself: each pattern is new, the host's memo would only add work)
+    monkeypatch.setattr(iti, "_MEMO", None)
     claim = claim_of([200, 1, 1, 2, 5, 9, 1, 1])
     frame = bytearray(encode([3, 4242, 3, 0, 1, 12345, -8765, 16000, -9000, 12, 11, 3, claim]))
     n = len(frame)
@@ -662,3 +664,40 @@ def test_round_trip_on_32bit_wasi_micropython_heap_locked():
                       str(len(encode(third)))], lines[0]
     assert f[6:9] == ["48", "34", "36"], lines[0]
     assert f[9:12] == ["3", "10", "True"], lines[0]
+
+
+def _fields(it):
+    return tuple(getattr(it, k) for k in sorted(vars(it)))
+
+
+def test_the_hosts_frame_memo_decodes_as_the_parser(monkeypatch):
+    # CPython keeps a frame's values by its bytes (many robots in one
+    # process decode the same frame): the same answers, hit or miss, for
+    # good frames and damaged ones
+    rng = random.Random(7)
+    frames = []
+    for _ in range(300):
+        claim = claim_of([rng.randrange(256), 1, 0, rng.randrange(4), 2, 9, 0, 1])
+        f = bytearray(encode([rng.randrange(16), rng.randrange(65536), rng.randrange(4), 0,
+                              rng.randrange(2), rng.randrange(-20000, 20000),
+                              rng.randrange(-20000, 20000), 16000, -9000, rng.randrange(1, 20),
+                              rng.randrange(1, 20), rng.randrange(8), claim]))
+        frames.append(f)
+        g = bytearray(f)
+        g[rng.randrange(len(g))] ^= 1 << rng.randrange(8)
+        frames.append(g)
+    memo = {}
+    monkeypatch.setattr(iti, "_MEMO", memo)
+    got = []
+    for f in frames + frames:                   # misses, then hits
+        it = iti.Itinerary()
+        got.append((iti.decode_into(f, len(f), it), _fields(it)))
+    # (a frame whose header is damaged is refused before the memo)
+    assert len(frames) - 20 <= len(memo) <= len({bytes(f) for f in frames})
+    monkeypatch.setattr(iti, "_MEMO", None)
+    want = []
+    for f in frames + frames:
+        it = iti.Itinerary()
+        want.append((iti.decode_into(f, len(f), it), _fields(it)))
+    assert got == want
+    assert 250 <= sum(ok for ok, _ in want[:len(frames)]) <= 310

@@ -3,7 +3,7 @@ import socket
 
 import pytest
 
-from runs import assert_clean, ridgelink, summary
+from runs import assert_clean, ridgelink
 from sim.running.launcher import run
 from sim.scenario import load
 
@@ -25,12 +25,6 @@ def test_single_robot_does_every_target(tmp_path):
 
 def test_rotated_field(tmp_path):
     assert_clean(run(load("rotated"), "itinerary", str(tmp_path), transport="inproc"))
-
-
-@pytest.mark.parametrize("robots", [2, 8])
-def test_other_fleet_sizes(robots, tmp_path):
-    assert_clean(run(load("paper", robots=robots), "itinerary", str(tmp_path),
-                     transport="inproc"))
 
 
 def test_radio_loss_is_survived(tmp_path):

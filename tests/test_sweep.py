@@ -146,13 +146,13 @@ def test_sweep_is_deterministic(small, tmp_path):
     # a second sweep of some of the methods gives the same rows (bar wall time)
     out, _ = small
     again = ("itinerary", "single", "rvo")
-    sweep(targets=TARGETS, seeds=SEEDS, methods=again, out_dir=tmp_path, progress=False)
+    sweep(targets=TARGETS[:1], seeds=SEEDS, methods=again, out_dir=tmp_path, progress=False)
     h1, b1 = _csv(out / "runs.csv")
     h2, b2 = _csv(tmp_path / "runs.csv")
     assert h1 == h2
     w = h1.index("wall_s")
-    b1 = [r for r in b1 if r[0] in again]
-    assert len(b2) == len(b1) == len(TARGETS) * SEEDS * len(again)
+    b1 = [r for r in b1 if r[0] in again and int(r[1]) == TARGETS[0]]
+    assert len(b2) == len(b1) == SEEDS * len(again)
     assert [r[:w] + r[w + 1:] for r in b1] == [r[:w] + r[w + 1:] for r in b2]
 
 

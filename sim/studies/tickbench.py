@@ -16,6 +16,11 @@ from firmware.boards.memory import Hal
 from firmware.field import PointLineMap
 from firmware.gnss import LocalFrame
 from firmware.robot import Config, Firmware
+from firmware import itinerary
+
+# the plain decode on both interpreters (CPython's per-process frame memo
+# only pays where many robots share a process)
+itinerary._MEMO = None
 
 try:
     _clock = time.ticks_us          # MicroPython: µs, wraps; use ticks_diff
