@@ -21,7 +21,7 @@ def _parser():
     d.add_argument("--transport", choices=("zenoh", "inproc"), default="zenoh")
 
     r = sub.add_parser("run", help="one run of a scenario")
-    r.add_argument("scenario", help="scenario TOML file, or a built-in name: paper, rotated, headon")
+    r.add_argument("scenario", help="scenario TOML file, or a built-in name: paper, rotated, headon, large")
     r.add_argument("--method", default="itinerary",
                    help="itinerary (the paper's), none (no avoidance), single (one robot), "
                         "rvo, orca (velocity-obstacle baselines)")
@@ -260,19 +260,24 @@ def _sweep(a):
         return _fail("--robots must be >= 1, got %s" % a.robots)
     if len(robots) > 1:
         return _scaling(a, robots, methods)
-    a.robots = robots[0]
+    return _study(a, lambda: sweep(
+        a.scenario, targets=targets, seeds=a.seeds, seed_base=a.seed_base, methods=methods,
+        robots=robots[0], out_dir=a.out, jobs=a.jobs, max_time=a.max_time,
+        assignment=a.assignment), "runs.csv and report.md")
+
+
+def _study(a, run, wrote):
+    """A sweep or scaling study: errors in one line, Ctrl-C ends it."""
     try:
         if a.max_time is not None and not (math.isfinite(a.max_time) and a.max_time > 0):
             return _fail("--max-time = %r: must be a number > 0 (seconds of sim time)" % a.max_time)
-        sweep(a.scenario, targets=targets, seeds=a.seeds, seed_base=a.seed_base,
-              methods=methods, robots=a.robots, out_dir=a.out, jobs=a.jobs,
-              max_time=a.max_time, assignment=a.assignment)
+        run()
     except ValueError as e:
         return _fail(e)
     except KeyboardInterrupt:
         sys.stderr.write("\nridgelink: interrupted\n")
         return 130
-    print("runs.csv and report.md in %s" % os.path.abspath(a.out))
+    print("%s in %s" % (wrote, os.path.abspath(a.out)))
     return 0
 
 
@@ -287,19 +292,10 @@ def _scaling(a, robots, methods):
         return _fail("--targets %r: give an integer" % a.targets)
     if len(targets) != 1:
         return _fail("--targets: a scaling study (several --robots) takes one target count")
-    try:
-        if a.max_time is not None and not (math.isfinite(a.max_time) and a.max_time > 0):
-            return _fail("--max-time = %r: must be a number > 0 (seconds of sim time)" % a.max_time)
-        scaling(a.scenario, robots, targets=targets[0], seeds=a.seeds, seed_base=a.seed_base,
-                method=method, assignment=a.assignment, out_dir=a.out, jobs=a.jobs,
-                max_time=a.max_time)
-    except ValueError as e:
-        return _fail(e)
-    except KeyboardInterrupt:
-        sys.stderr.write("\nridgelink: interrupted\n")
-        return 130
-    print("runs.csv, scaling.md and scaling.png in %s" % os.path.abspath(a.out))
-    return 0
+    return _study(a, lambda: scaling(
+        a.scenario, robots, targets=targets[0], seeds=a.seeds, seed_base=a.seed_base,
+        method=method, assignment=a.assignment, out_dir=a.out, jobs=a.jobs,
+        max_time=a.max_time), "runs.csv, scaling.md and scaling.png")
 
 
 def _chaos(a):

@@ -72,7 +72,7 @@ def test_process_faults_need_zenoh(tmp_path):
 
 def test_mistyped_builtin_lists_the_builtins(tmp_path):
     r = ridgelink("run", "papr", "--out", tmp_path)
-    assert r.returncode == 2 and "built-ins: paper, rotated, headon" in r.stderr
+    assert r.returncode == 2 and "built-ins: paper, rotated, headon, large" in r.stderr
 
 
 def test_ambiguous_target_and_overlapping_garages_are_errors(tmp_path):

@@ -54,7 +54,7 @@ def test_paper_values():
 def test_paper_path_and_builtins():
     p = sc.paper_path()
     assert p.name == "paper.toml" and p.is_file()
-    for name in ("paper", "rotated", "headon"):
+    for name in ("paper", "rotated", "headon", "large"):
         q = sc.builtin(name)
         assert q.is_file() and q.name == name + ".toml"
         s = sc.load(name)

@@ -14,7 +14,7 @@ import pathlib
 import time
 
 from sim.studies.sweep import (Progress, _cost, _row, _scenario, _span, _task, pool_results,
-                               write_csv)
+                               seed_range, write_csv)
 
 
 def scaling(scenario_path=None, robots=(1, 2, 4, 8, 16), targets=None, seeds=1, seed_base=1,
@@ -24,9 +24,7 @@ def scaling(scenario_path=None, robots=(1, 2, 4, 8, 16), targets=None, seeds=1, 
     robots = sorted({int(n) for n in robots})
     if not robots or robots[0] < 1:
         raise ValueError("robot counts must be integers >= 1: %r" % (robots,))
-    if int(seeds) < 1:
-        raise ValueError("seeds must be >= 1: %r" % (seeds,))
-    seed_list = list(range(int(seed_base), int(seed_base) + int(seeds)))
+    seed_list = seed_range(seeds, seed_base)
     scenario_path = None if scenario_path is None else str(scenario_path)
     base = load(scenario_path, robots=robots[-1], targets=targets, assignment=assignment)
     t = base.targets.count

@@ -239,6 +239,13 @@ def _cost(spec):
     return w * (spec["targets"] + 10)
 
 
+def seed_range(seeds, seed_base):
+    """Seeds seed_base .. seed_base + seeds - 1."""
+    if int(seeds) < 1:
+        raise ValueError("seeds must be >= 1: %r" % (seeds,))
+    return list(range(int(seed_base), int(seed_base) + int(seeds)))
+
+
 def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, methods=None,
           robots=None, out_dir="sweep", jobs=None, progress=True, max_time=None,
           assignment=None):
@@ -259,9 +266,7 @@ def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, m
     if not targets or any(t < 0 for t in targets) or len(set(targets)) != len(targets):
         raise ValueError("target counts must be a non-empty list of distinct integers >= 0: %r"
                          % (targets,))
-    if int(seeds) < 1:
-        raise ValueError("seeds must be >= 1: %r" % (seeds,))
-    seed_list = list(range(int(seed_base), int(seed_base) + int(seeds)))
+    seed_list = seed_range(seeds, seed_base)
     if scenario_path is not None:
         scenario_path = str(scenario_path)
     base = load(scenario_path, robots=robots, assignment=assignment)   # errors early
