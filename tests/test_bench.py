@@ -72,6 +72,9 @@ def test_firmware_tick_section(quick):
         assert f["heap_start_bytes"] > 1000 and f["heap_growth_bytes"] >= 0, f
     f3, f15 = (c["fuel"]["per_tick"] for c in ft["cases"])
     assert f15 > f3                                  # every peer's frame is work
+    # DESIGN.md's keys
+    assert quick[1]["fuel_per_tick"] == {"3": f3, "15": f15}
+    assert set(quick[1]["firmware_heap_bytes"]) == {"3", "15"}
     im = quick[1]["image"]
     assert im["modules"] > 10 and im["bytecode"] > 10000, im
     for arch in ("xtensawin", "armv6m", "armv7m"):

@@ -298,6 +298,13 @@ def bench(quick=False, out="bench"):
            "settings": {k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()}}
     _write(out, res)
     res["firmware_tick"] = firmware_tick(cfg, out)
+    # the contract's keys (DESIGN.md): per peer count, from the cases
+    fu = {str(c["peers"]): c["fuel"] for c in res["firmware_tick"]["cases"]
+          if "per_tick" in c.get("fuel", {})}
+    res["fuel_per_tick"] = {k: f["per_tick"] for k, f in fu.items()}
+    res["firmware_heap_bytes"] = {k: {"after_start": f["heap_start_bytes"],
+                                      "added_by_ticks": f["heap_growth_bytes"]}
+                                  for k, f in fu.items()}
     _say("board image: .mpy sizes")
     try:
         res["image"] = fuel.image_sizes()
