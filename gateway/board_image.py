@@ -17,7 +17,7 @@ BOARD_MODULES = (
     "firmware/boards/__init__.py", "firmware/boards/board_main.py", "firmware/boards/bno055.py",
     "firmware/boards/devices.py", "firmware/boards/espnow_radio.py",
     "firmware/boards/lora_radio.py", "firmware/boards/hil.py", "firmware/boards/link.py",
-    "firmware/boards/memory.py",
+    "firmware/boards/memory.py", "firmware/boards/views.py",
 )
 # ... and on the unix port, the board on a pseudo-terminal
 UNIX_MODULES = BOARD_MODULES + ("firmware/boards/unix_main.py",)

@@ -14,6 +14,7 @@ import os
 import sys
 
 from firmware.boards import memory
+from firmware.boards.devices import FileNvs
 from firmware.boards.hil import config_from_dict
 from firmware.robot import Counters, Firmware
 
@@ -21,38 +22,29 @@ AVOID_COUNTERS = ("defer_1a", "defer_1b", "wait_1", "stop_2", "stop_3", "yield_4
                   "detour_4", "stop_other", "head_on", "back_off", "vo_adjust", "claim_wait")
 
 
-class _FileNvs(memory.Nvs):
-    """Backed by a file. A write replaces the file atomically (a new file,
-    flushed to disk, renamed over the old one), so a process killed in the
-    middle leaves the previous record or the new one, never half of one.
-    A write that fails (disk full, folder gone) is counted in `errors` and
-    reported once on stderr; the firmware goes on with its copy in memory,
-    as it would on a board whose flash write failed."""
+class _FileNvs(FileNvs):
+    """The board's file store on a host: the new file is flushed to disk
+    before it replaces the old one, so a process killed in the middle
+    leaves the previous record or the new one, never half of one. A write
+    that fails (disk full, folder gone) is reported once on stderr; the
+    firmware goes on with its copy in memory, as it would on a board whose
+    flash write failed."""
+    MISSING = FileNotFoundError     # (any other reason not to read it is an error)
 
     def __init__(self, path):
-        memory.Nvs.__init__(self)
-        self.path = str(path)
-        self.errors = 0
-        try:
-            with open(self.path, "rb") as f:
-                self.data = f.read()
-        except FileNotFoundError:
-            pass                    # a new board: nothing stored yet
+        FileNvs.__init__(self, str(path))
 
-    def write(self, buf, n):
-        memory.Nvs.write(self, buf, n)
-        tmp = self.path + ".tmp"
-        try:
-            with open(tmp, "wb") as f:
-                f.write(self.data)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self.path)
-        except OSError as e:
-            self.errors += 1
-            if self.errors == 1:
-                sys.stderr.write("ridgelink robot: cannot write the NVS file %s: %s\n"
-                                 % (self.path, e))
+    def _save(self, tmp):
+        with open(tmp, "wb") as f:
+            f.write(self.data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.path)
+
+    def _failed(self, e):
+        if self.errors == 1:
+            sys.stderr.write("ridgelink robot: cannot write the NVS file %s: %s\n"
+                             % (self.path, e))
 
 
 def Hal(nvs_path=None):

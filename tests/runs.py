@@ -25,8 +25,6 @@ def ridgelink(*args, timeout=300):
         except subprocess.TimeoutExpired:
             p.kill()
             out, err = p.communicate()
-        p.kill()
-        p.wait()
         raise AssertionError("ridgelink %s: still running after %d s; its stacks:\n%s"
                              % (" ".join(map(str, args)), timeout, err[-6000:]))
     return subprocess.CompletedProcess(p.args, p.returncode, out, err)

@@ -14,7 +14,7 @@ package(
         "itinerary.py", "peers.py", "plan.py", "robot.py",
         "boards/__init__.py", "boards/board_main.py", "boards/bno055.py", "boards/devices.py",
         "boards/espnow_radio.py", "boards/lora_radio.py", "boards/hil.py", "boards/link.py",
-        "boards/memory.py",
+        "boards/memory.py", "boards/views.py",
     ),
     base_path="../..",
 )

@@ -151,7 +151,9 @@ class FileNvs(memory.Nvs):
     renamed over the old one, so a reset in the middle leaves the previous
     record or the new one; a write that fails (flash full) is counted in
     `errors` and the firmware goes on with its copy in memory. (A write
-    allocates: once per completed spray, off the steady-state tick.)"""
+    allocates: once per completed spray, off the steady-state tick.)
+    gateway/runner.py's host store is this one, flushed to disk."""
+    MISSING = OSError           # what opening a file that is not there raises
 
     def __init__(self, path):
         memory.Nvs.__init__(self)
@@ -160,22 +162,25 @@ class FileNvs(memory.Nvs):
         try:
             with open(path, "rb") as f:
                 self.data = f.read()
-        except OSError:
+        except self.MISSING:
             pass                # a new board
 
     def write(self, buf, n):
         memory.Nvs.write(self, buf, n)
-        tmp = self.path + ".new"
         try:
-            with open(tmp, "wb") as f:
-                f.write(self.data)
-            self._replace(tmp)
-        except OSError:
+            self._save(self.path + ".new")
+        except OSError as e:
             self.errors += 1
+            self._failed(e)
 
-    def _replace(self, tmp):
+    def _save(self, tmp):
+        with open(tmp, "wb") as f:
+            f.write(self.data)
         try:
             os.rename(tmp, self.path)       # LittleFS (ESP32, RP2040): replaces
         except OSError:
             os.remove(self.path)            # FAT will not rename over a file
             os.rename(tmp, self.path)
+
+    def _failed(self, e):
+        pass

@@ -3,6 +3,7 @@
 # `e` is an active espnow.ESPNow with the broadcast address added as a peer
 # (board_main.make_hal does both).
 from firmware.boards.memory import copy_into
+from firmware.boards.views import length_views
 
 BROADCAST = b"\xff\xff\xff\xff\xff\xff"
 MAX_DATA = 250          # ESP-NOW's largest message: recvinto needs room for it
@@ -25,19 +26,14 @@ class EspNowRadio:
         self.dropped = 0
 
     def send(self, buf, n):
-        if buf is not self.src:
-            self._views(buf)
+        if buf is not self.src:          # (once: the firmware sends from one buffer)
+            self.views = length_views(buf)
+            self.src = buf
         try:
             self.e.send(self.peer, self.views[n], False)
             self.sent += 1
         except OSError:
             self.failed += 1
-
-    def _views(self, buf):
-        # once: the firmware sends from one buffer all its life
-        mv = memoryview(buf)
-        self.views = [mv[0:k] for k in range(len(buf) + 1)]
-        self.src = buf
 
     def recv_into(self, buf):
         while True:

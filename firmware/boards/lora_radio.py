@@ -12,6 +12,7 @@
 # of frames is a longer radio delay, which the firmware is built for. The
 # drivers allocate a little on the SPI path (struct packing); the tick's
 # own logic does not.
+from firmware.boards.views import length_views
 
 
 def airtime_us(n, sf=7, bw_hz=500000, cr=5, preamble=8, crc=True, explicit=True):
@@ -32,7 +33,7 @@ class LoraRadio:
     (0: none). Counters: sent, busy (not sent: the modem was sending),
     dropped (received with a CRC error, or too long for buf)."""
 
-    def __init__(self, modem, size=255):
+    def __init__(self, modem):
         self.m = modem
         self.pkt = None         # the driver refills it when the length matches
         self.src = None
@@ -47,9 +48,8 @@ class LoraRadio:
         if self.sending and self.m.poll_send() is True:
             self.busy += 1
             return
-        if buf is not self.src:
-            mv = memoryview(buf)
-            self.views = [mv[0:k] for k in range(len(buf) + 1)]
+        if buf is not self.src:          # (once: the firmware sends from one buffer)
+            self.views = length_views(buf)
             self.src = buf
         self.m.prepare_send(self.views[n])
         self.m.start_send()

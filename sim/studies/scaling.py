@@ -13,8 +13,8 @@ import os
 import pathlib
 import time
 
-from sim.studies.sweep import (Progress, _cost, _row, _scenario, _span, _task, pool_results,
-                               seed_range, write_csv)
+from sim.studies.sweep import (Progress, _cost, _row, _span, _task, pool_results, seed_range,
+                               write_csv)
 
 
 def scaling(scenario_path=None, robots=(1, 2, 4, 8, 16), targets=None, seeds=1, seed_base=1,
@@ -64,18 +64,14 @@ def scaling(scenario_path=None, robots=(1, 2, 4, 8, 16), targets=None, seeds=1, 
                 json.dump(summ, f, indent=2, sort_keys=True)
                 f.write("\n")
             row = _row(m, t, s, summ, free, one / n if one else None)
-            tick = _scenario({"scenario": scenario_path, "robots": n, "targets": t,
-                              "seed": s, "assignment": assignment}).timing.tick
-            row["ticks_per_s"] = (round(summ["sim_time_s"] / tick / summ["wall_s"], 1)
+            row["ticks_per_s"] = (round(summ["sim_time_s"] / base.timing.tick / summ["wall_s"], 1)
                                   if summ.get("sim_time_s") and summ.get("wall_s") else None)
             rows.append(row)
     write_csv(rows, out / "runs.csv")
-    sc = _scenario({"scenario": scenario_path, "robots": robots[-1], "targets": t,
-                    "seed": seed_list[0], "assignment": assignment})
     meta = {"date": datetime.datetime.now().astimezone().isoformat(timespec="seconds"),
             "scenario": scenario_path or "paper", "field": "%d rows x %.0f m" % (
-                sc.field.rows, sc.field.length), "targets": t, "robots": robots,
-            "seeds": seed_list, "method": method, "assignment": sc.targets.assignment,
+                base.field.rows, base.field.length), "targets": t, "robots": robots,
+            "seeds": seed_list, "method": method, "assignment": base.targets.assignment,
             "jobs": jobs, "tasks": len(specs), "wall_s": round(wall, 1)}
     table = summarise(rows, robots)
     with open(out / "scaling.json", "w") as f:
