@@ -33,11 +33,14 @@ class ImageError(Exception):
 class Image:
     """How a MicroPython robot runs on the unix port: from the sources or,
     as on a board, from .mpy files (mpy=True), in a heap of `heap` bytes
-    (MicroPython's -X heapsize: 64K, 256K, 1M)."""
-    DEFAULT_HEAP = "256K"
+    (MicroPython's -X heapsize: 64K, 256K, 1M). By default 256K from .mpy
+    files and 512K from the sources: compiling them on the board takes
+    far more room than running them (256K was at the edge: a few lines
+    more in a module made robot.py's compile run out)."""
 
     def __init__(self, heap=None, mpy=False):
-        heap = heap or self.DEFAULT_HEAP
+        self.default = "256K" if mpy else "512K"
+        heap = heap or self.default
         if not re.fullmatch(r"[1-9][0-9]*[KM]?", str(heap)):
             raise ImageError("--board-heap %r: give a size like 64K, 256K or 1M" % heap)
         self.heap = str(heap)
@@ -45,7 +48,7 @@ class Image:
 
     def args(self):
         """The same image as `ridgelink robot` arguments."""
-        a = [] if self.heap == self.DEFAULT_HEAP else ["--board-heap", self.heap]
+        a = [] if self.heap == self.default else ["--board-heap", self.heap]
         return a + (["--mpy"] if self.mpy else [])
 
 

@@ -126,7 +126,8 @@ def _parser():
 
 def _image_args(p):
     p.add_argument("--board-heap", metavar="SIZE",
-                   help="with --micropython: the MicroPython heap, e.g. 64K (default 256K)")
+                   help="with --micropython: the MicroPython heap, e.g. 192K (default 512K, "
+                        "with --mpy 256K)")
     p.add_argument("--mpy", action="store_true",
                    help="with --micropython: run the firmware from .mpy files compiled with "
                         "mpy-cross, as deploy/board/install.py puts it on a board")
