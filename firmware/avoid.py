@@ -20,7 +20,7 @@ the corridor ahead within the safe distance (OTHER, e.g. crossing traffic at
 a row end), and a peer in my own row coming the other way (HEAD_ON, possible
 only if frames were lost) stops both.
 """
-from firmware.fixed import hypot, scale
+from firmware.fixed import hypot, ms_at, scale
 from firmware.itinerary import (WORKING, TRANSITION, SPRAYING, WAITING, DETOUR, DONE,
                                 NO_FIX, UP)
 from firmware.plan import A_TO_B, B_TO_A, SIDE_A
@@ -117,6 +117,45 @@ def row_left(fw):
         if _row_peer(fw, i) and not _leaving(fw, i):
             return False
     return True
+
+
+def clear_ms(fw):
+    """Method adaptive: how long until the robots that make row
+    fw.want_row not free for me are out of it by my end (type 1a: they
+    work it towards me), from their itineraries: their way to that end at
+    my speed, a spray if one sprays or has its next target ahead in the
+    row, and a corridor to clear the end. A lower bound (a peer's later
+    targets are not in its frames): Firmware._wait_cheaper caps the wait."""
+    w = 0
+    for i in range(fw.peers.n):
+        ms = _clear_peer(fw, i)
+        if ms > w:
+            w = ms
+    return w
+
+
+def _clear_peer(fw, i):
+    if not _row_peer(fw, i):
+        return 0
+    end = 0 if fw.want_dir == A_TO_B else fw.plm.length
+    d = fw.peers.s[i] - end
+    d = -d if d < 0 else d
+    if d > fw.plm.length:
+        d = fw.plm.length           # (a peer reported beyond the row)
+    ms = ms_at(d + fw.corridor, fw.cfg.speed)
+    if fw.peers.its[i].state == SPRAYING or _target_ahead(fw, i, end):
+        ms += fw.cfg.spray_ms
+    return ms
+
+
+def _target_ahead(fw, i, end):
+    # is peer i's next target in the row I want, between it and `end`?
+    p = fw.peers.its[i]
+    if fw.plm.nearest_row(p.tx, p.ty) != fw.want_row:
+        return False
+    ts = fw.plm.s_of(p.tx, p.ty)
+    s = fw.peers.s[i]
+    return (end <= ts and ts <= s) or (s <= ts and ts <= end)
 
 
 def _leaving(fw, i):

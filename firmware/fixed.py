@@ -49,6 +49,12 @@ def hypot(a, b):
     return isqrt(a * a + b * b) << k
 
 
+def ms_at(d, speed):
+    # ms to drive d mm at speed mm/s (d >= 0, speed > 0), without forming
+    # d * 1000 (a bigint on 32-bit boards for d beyond about 1 km)
+    return d // speed * 1000 + d % speed * 1000 // speed
+
+
 def scale(v, a, d):
     # v * a / d for |a| <= d (a component of a vector of length d) and
     # |v| < 2**15 (a speed): reduce a and d to 14 bits first.

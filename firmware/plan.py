@@ -12,6 +12,8 @@ Planning runs at start-up and on re-plans (rare events), so it may allocate.
 A robot that (re)boots away from its garage plans from where it is:
 resume_path orders the rows left, row_exit finishes the row it stands in.
 """
+from firmware.fixed import hypot, ms_at, scale
+
 A_TO_B = 0
 B_TO_A = 1
 
@@ -74,11 +76,18 @@ def defer_row(paths, k):
     A path whose direction flips gets its targets reversed: they were ordered
     along the old direction, so that is their order along the new one.
     """
-    out = [LocalPath(p.row, p.direction, list(p.targets)) for p in paths]
+    return move_row(paths, k, len(paths) - 1)
+
+
+def move_row(paths, k, p):
+    """paths[k] moved to index p (p > k; the end: Eq. 34), directions
+    re-alternated from k, as defer_row. (Method `adaptive` puts a deferred
+    row where it lengthens the route least.)"""
+    out = [LocalPath(q.row, q.direction, list(q.targets)) for q in paths]
     if k < 0 or k >= len(out):
         return out
     first = out[0].direction
-    out.append(out.pop(k))
+    out.insert(p, out.pop(k))
     d = out[k - 1].direction if k > 0 else 1 - first
     for i in range(k, len(out)):
         d = 1 - d
@@ -159,6 +168,33 @@ def route(plm, paths, start, garage, lane, first_row=0):
         out.append((p[0], p[1], WP_LANE, 0))
     out.append((gs, gt, WP_GARAGE, 0))
     return out
+
+
+def route_ms(wps, s, t, speed, turn_ms):
+    """Time to drive waypoints `wps` from (s, t) at `speed` mm/s, turning in
+    place at each corner (`turn_ms` per quarter turn, a half turn twice
+    that), in ms; without spray stops. Integer, every term within 2**30."""
+    ms = 0
+    us = ut = 0
+    for w in wps:
+        ds = w[0] - s
+        dt = w[1] - t
+        d = hypot(ds, dt)
+        if d > 0:
+            ms += ms_at(d, speed)
+            if us or ut:
+                # the corner from the last leg: a quarter turn, or a half
+                # turn when the new leg points back (scaled to 14 bits)
+                a = scale(16000, ds, d)
+                b = scale(16000, dt, d)
+                dot = (a * us + b * ut) >> 14
+                if dot < 15000:
+                    ms += turn_ms if dot > -15000 else 2 * turn_ms
+            us = scale(16000, ds, d)
+            ut = scale(16000, dt, d)
+        s = w[0]
+        t = w[1]
+    return ms
 
 
 # -- planning from where a rebooted robot stands --------------------------------

@@ -67,7 +67,8 @@ from firmware.itinerary import (Itinerary, encode_into, decode_into, MAX_FRAME,
                                 IN_ROW, SPRAYING, WAITING, DETOUR, HOMING, DONE,
                                 NO_FIX)
 from firmware.peers import PeerTable, age
-from firmware.plan import (A_TO_B, B_TO_A, global_path, defer_row, route, side_of, lane_s,
+from firmware.plan import (A_TO_B, B_TO_A, global_path, defer_row, move_row, route, route_ms,
+                           side_of, lane_s,
                            resume_path, row_exit, row_work,
                            WP_LANE, WP_ENTRY, WP_SPRAY, WP_EXIT, WP_OUT,
                            WP_GARAGE, SIDE_A, SIDE_B)
@@ -106,7 +107,8 @@ class Config:
                  lane_offset=None, detour_step=None, detour_distance=None,
                  fix_timeout_ms=None, arrive_mm=20, max_peers=16,
                  first_direction=None, max_delay_ms=1000, settle_ms=None,
-                 lane_claims=True, radio_range_mm=0, gone_ms=30000, coast_ms=300):
+                 lane_claims=True, radio_range_mm=0, gone_ms=30000, coast_ms=300,
+                 adaptive=False, turn_ms=0):
         self.robot = robot
         self.priority = priority
         self.plm = plm
@@ -157,6 +159,13 @@ class Config:
             gs = plm.s_of(garage[0], garage[1])
             first_direction = A_TO_B if 2 * gs < plm.length else B_TO_A
         self.first_direction = first_direction
+        # Method `adaptive` (beyond the paper): at a type-1a conflict wait
+        # for the row to clear when that is expected to cost less than
+        # deferring it, and put a deferred row where it lengthens the route
+        # least. turn_ms: the body's time for a quarter turn in place (the
+        # planner's cost of a corner).
+        self.adaptive = adaptive
+        self.turn_ms = turn_ms
 
 
 class Counters:
@@ -250,6 +259,13 @@ class Firmware:
         # how far a robot drives while news of me reaches it (twice the delay designed for)
         self.news_mm = c.speed * 2 * c.max_delay_ms // 1000
         self.claim_row = 0          # the row my held claim ends in (0: garage)
+        # method adaptive: the deferral last costed (its row, the plan it
+        # was costed on, where the row goes, what it costs over the plan
+        # as it is, ms) and the wait for a row in progress
+        self.alt_row = self.alt_plan = -1
+        self.alt_p = self.alt_gain = 0
+        self.wait_row = self.wait_plan = -1
+        self.wait_since = 0
         self.claim_since = 0        # when my pending claim was posted
         self.tod = -1               # GNSS time of day of the last fix (ms)
         self.gs = self.plm.s_of(c.garage[0], c.garage[1])
@@ -596,10 +612,61 @@ class Firmware:
         k = 0
         while self.paths[k].row != row:
             k += 1
-        self.paths = defer_row(self.paths, k)
+        if self.cfg.adaptive:
+            self._cost_deferral(k)
+            self.paths = move_row(self.paths, k, self.alt_p)
+        else:
+            self.paths = defer_row(self.paths, k)
         self.k = k
         self.counters.replans += 1
         self._rebuild()
+
+    def _cost_deferral(self, k):
+        # Method adaptive: where paths[k] lengthens my route least when put
+        # behind later rows (ties: the later place, as Eq. 34), and by how
+        # much (ms; may be < 0). Costed once per row and plan: the planner
+        # allocates, a robot waiting for a row asks every tick.
+        if self.alt_row != self.paths[k].row or self.alt_plan != self.counters.replans:
+            self._cost_places(k)
+
+    def _cost_places(self, k):
+        start = (self.s, self.t)
+        home = (self.gs, self.gt)
+        now = self._plan_ms(self.paths[k:], start, home)
+        best = None
+        for p in range(len(self.paths) - 1, k, -1):
+            ms = self._plan_ms(move_row(self.paths, k, p)[k:], start, home)
+            if best is None or ms < best:
+                best = ms
+                self.alt_p = p
+        self.alt_gain = best - now if best is not None else 0
+        self.alt_row = self.paths[k].row
+        self.alt_plan = self.counters.replans
+
+    def _plan_ms(self, paths, start, home):
+        c = self.cfg
+        return route_ms(route(self.plm, paths, start, home, c.lane_offset),
+                        start[0], start[1], c.speed, c.turn_ms)
+
+    def _wait_cheaper(self):
+        # Method adaptive, a type-1a conflict for the row I am to enter next
+        # (a robot works it towards me): wait in my siding for it to come
+        # out, or defer the row? I wait while the time waited so far plus
+        # the time the robots in it need to come out (avoid.clear_ms, from
+        # their itineraries) is at most what the deferral costs: like
+        # renting skis until their price is spent, never more than twice
+        # the cheaper choice, whatever happens in the row. Only where the
+        # wait is safe to make (avoid.row_waitable: they go on without
+        # waiting for me, so no cycle of waits forms).
+        row = self.want_row
+        if self.wait_row != row or self.wait_plan != self.counters.replans:
+            self.wait_row = row
+            self.wait_plan = self.counters.replans
+            self.wait_since = self.now
+        if not avoid.row_waitable(self):
+            return False
+        self._cost_deferral(self._k_of(row))
+        return age(self.now, self.wait_since) + avoid.clear_ms(self) <= self.alt_gain
 
     def _rebuild(self):
         # The route for the new plan from here. Still in my row: out by the
@@ -897,6 +964,7 @@ class Firmware:
         self.want_dir = self.wd[i]
         code = avoid.row_conflict(self)
         if not code:
+            self.wait_row = -1
             return True
         self.stop_code_next = code
         if self._k_of(self.want_row) >= len(self.paths) - 1:
@@ -911,6 +979,8 @@ class Firmware:
             return False
         if avoid.row_left(self):
             return False                # (it leaves by the end I wait at)
+        if self.cfg.adaptive and code == avoid.C1A and self._wait_cheaper():
+            return False
         self._count_defer(code)
         self._defer(self.want_row)      # (the new next row: checked next tick)
         self._goal()

@@ -25,7 +25,7 @@ from gateway.serial_link import CMD, CONFIG, HELLO, TICK
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 UNIX_MAIN = os.path.join(ROOT, "firmware", "boards", "unix_main.py")
-METHODS = ("itinerary", "none")        # what the board's firmware implements
+METHODS = ("itinerary", "adaptive", "none")        # what the board's firmware implements
 
 
 class BoardError(Exception):

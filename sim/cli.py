@@ -23,7 +23,7 @@ def _parser():
     r = sub.add_parser("run", help="one run of a scenario")
     r.add_argument("scenario", help="scenario TOML file, or a built-in name: paper, rotated, headon, large")
     r.add_argument("--method", default="itinerary",
-                   help="itinerary (the paper's), none (no avoidance), single (one robot), "
+                   help="itinerary (the paper's), adaptive (the paper's + cost-aware type-1 choices), none (no avoidance), single (one robot), "
                         "rvo, orca (velocity-obstacle baselines)")
     r.add_argument("--robots", type=int, help="number of robots (overrides the file)")
     r.add_argument("--targets", type=int, help="number of random targets (overrides the file)")

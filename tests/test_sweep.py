@@ -199,7 +199,15 @@ def test_ctrl_c_ends_a_sweep_and_its_workers(tmp_path):
             workers = _descendants(p.pid)
         assert p.poll() is None and len(workers) >= 2, workers
         p.send_signal(signal.SIGINT)
-        _, err = p.communicate(timeout=30)
+        try:
+            _, err = p.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            p.send_signal(signal.SIGUSR1)       # the CLI's faulthandler: its stacks
+            time.sleep(1)
+            p.kill()
+            _, err = p.communicate()
+            raise AssertionError("the sweep did not end after Ctrl-C (workers %s alive):\n%s"
+                                 % ([w for w in workers if pid_alive(w)], err[-3000:]))
     finally:
         p.kill()
         p.wait()

@@ -31,19 +31,49 @@ print("RESULT", allocated, frames, ok, same, fw.peers.n, fw.counters.replans,
 @pytest.mark.parametrize("case", ["paper_case", "km_case"])
 def test_tick_on_32bit_micropython(case, tmp_path):
     _, rec = alloc_check.record(getattr(alloc_check, case)(), sum(alloc_check.WINDOWS[case]))
-    for d in ("firmware", "sim"):
-        shutil.copytree(ROOT / d, tmp_path / d, ignore=shutil.ignore_patterns("__pycache__"))
-    shutil.copytree(ROOT / "tests" / "fw", tmp_path / "fw",
-                    ignore=shutil.ignore_patterns("__pycache__"))
-    (tmp_path / "rec").mkdir()
-    alloc_check.save(rec, str(tmp_path / "rec"))
-    r = run_wasi(CODE % (case, case), timeout=300, root=tmp_path)
-    line = [l for l in r.stdout.splitlines() if l.startswith("RESULT")]
-    assert line, r.stdout + r.stderr
-    allocated, frames, ok, same, peers, replans, rx, maxsize = line[0].split()[1:]
+    r = _run_guest(tmp_path, rec, CODE % (case, case))
+    allocated, frames, ok, same, peers, replans, rx, maxsize = r
     assert maxsize == str(2**31 - 1)          # really the 32-bit build
     assert (peers, replans) == ("3", "0")
     assert int(rx) > 500
     assert same == "True"
     assert allocated == "0" and frames == "0"
     assert ok == "True"
+
+
+WAIT = """
+import gc
+gc.disable()
+sys.path.append('/input/fw')
+import alloc_check, test_adaptive
+rec = alloc_check.load('/input/rec')
+cfg = test_adaptive.case(True, 35000)[1].fw.cfg
+fw, allocated, frames, ok, same = alloc_check.measure_replay(cfg, rec, %d, %d, %d, collect=False)
+print("RESULT", allocated, frames, ok, same, fw.counters.wait_1, fw.counters.replans, sys.maxsize)
+"""
+
+
+@pytest.mark.micropython
+def test_adaptive_wait_on_32bit_micropython(tmp_path):
+    # method adaptive waiting for a row (tests/fw/test_adaptive.py): the
+    # ticks of the wait stay allocation-free with 32-bit small ints
+    import test_adaptive
+    rec, warm, n, locked = test_adaptive.wait_recording()
+    allocated, frames, ok, same, waits, replans, maxsize = _run_guest(
+        tmp_path, rec, WAIT % (warm, n, locked))
+    assert maxsize == str(2**31 - 1)
+    assert (same, waits, replans) == ("True", "1", "0")
+    assert allocated == "0" and frames == "0" and ok == "True"
+
+
+def _run_guest(tmp_path, rec, code):
+    for d in ("firmware", "sim"):
+        shutil.copytree(ROOT / d, tmp_path / d, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "tests" / "fw", tmp_path / "fw",
+                    ignore=shutil.ignore_patterns("__pycache__"))
+    (tmp_path / "rec").mkdir()
+    alloc_check.save(rec, str(tmp_path / "rec"))
+    r = run_wasi(code, timeout=300, root=tmp_path)
+    line = [l for l in r.stdout.splitlines() if l.startswith("RESULT")]
+    assert line, r.stdout + r.stderr
+    return line[0].split()[1:]

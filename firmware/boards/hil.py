@@ -31,7 +31,8 @@ def config_from_dict(d):
                   spray_ms=d["spray_ms"], tick_ms=d["tick_ms"], radius=d["radius"],
                   headland=d["headland"], peer_timeout_ms=d["peer_timeout_ms"],
                   avoid=d["method"] != "none", radio_range_mm=d.get("radio_range_mm", 0),
-                  coast_ms=d.get("coast_ms", 300))
+                  coast_ms=d.get("coast_ms", 300), adaptive=d["method"] == "adaptive",
+                  turn_ms=d.get("turn_ms", 0))
 
 
 class _PoolRadio(memory.Radio):

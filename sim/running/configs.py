@@ -1,6 +1,6 @@
 """Robot configurations (firmware units) built from a scenario and a method."""
 
-METHODS = ("itinerary", "none", "single", "rvo", "orca")
+METHODS = ("itinerary", "adaptive", "none", "single", "rvo", "orca")
 
 
 def _mm(v):
@@ -39,5 +39,7 @@ def robot_configs(sc, method):
             "radio_range_mm": _mm(sc.radio.range),
             # the motor watchdog: how far a dead robot's body may coast
             "coast_ms": _mm(r.cmd_timeout),
+            # a quarter turn in place (the adaptive method's cost of a corner)
+            "turn_ms": int(round(90000.0 / r.turn_rate)),
         })
     return out

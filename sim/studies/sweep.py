@@ -160,16 +160,24 @@ def pool_results(fn, specs, jobs, ordered=False):
     The normal end closes the pool and joins its workers (each exits on the
     pool's sentinel); only an error or Ctrl-C terminates them. Pool.terminate
     with workers mid-exit can deadlock in the pool's own threads (CPython
-    issues 78178 and 96995), which once hung a finished sweep in CI."""
-    pool = pool_context().Pool(min(jobs, len(specs)), initializer=_worker_signals)
+    issues 78178 and 96995), which once hung a finished sweep in CI.
+    Ctrl-C is held back while the pool starts: one that came half-way
+    through would leave its workers running with nothing to end them."""
+    pool = None
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
+        pool = pool_context().Pool(min(jobs, len(specs)), initializer=_worker_signals)
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
         yield from (pool.imap if ordered else pool.imap_unordered)(fn, specs, chunksize=1)
         pool.close()
     except BaseException:
-        pool.terminate()
+        if pool is not None:
+            pool.terminate()
         raise
     finally:
-        pool.join()
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+        if pool is not None:
+            pool.join()
 
 
 def _worker_signals():
@@ -451,7 +459,6 @@ def report(rows, out_dir, meta=None):
     multi = [m for m in methods if m != "single"]
     robots = meta.get("robots") or max((r["robots"] for r in rows if r["method"] != "single"),
                                        default=1)
-    pct = lambda a, b: (a - b) / a * 100.0        # noqa: E731  (% of a)
 
     L = []
     L.append("# ridgelink sweep report")
@@ -482,66 +489,11 @@ def report(rows, out_dir, meta=None):
              "Avoidance counts every avoidance decision of every robot (all types).")
     L.append("")
 
-    # -- Table 2
-    L.append("## Table 2 form: %d robots vs one robot" % robots)
-    L.append("")
-    lo, hi = PAPER["saved_vs_single"]
-    if "single" in methods and "itinerary" in methods:
-        L.append("| targets | single robot (s) | %d robots, itinerary (s) | time saved (%%) "
-                 "| avoidance | paper: time saved (%%) |" % robots)
-        L.append("|---:|---:|---:|---:|---:|---|")
-        for t in tcounts:
-            L.append("| %d | %s | %s | %s | %s | %s |" % (
-                t, _stat(_col(by, "single", t, seeds, "makespan_s")),
-                _stat(_col(by, "itinerary", t, seeds, "makespan_s")),
-                _stat(_paired(by, "single", "itinerary", t, seeds,
-                              lambda a, b: pct(a["makespan_s"], b["makespan_s"]))),
-                _stat(_col(by, "itinerary", t, seeds, "avoidance")),
-                "%.1f–%.1f (range)" % (lo, hi)))
-        L.append("")
-        L.append("Paper (Xu et al. 2024): four robots save %.1f–%.1f %% of one robot's time "
-                 "over its target counts. The per-count values of its Table 2 are not "
-                 "available here, so only that published range is shown beside every row; "
-                 "it is not a per-row comparison." % (lo, hi))
-    else:
-        L.append("Needs the methods `single` and `itinerary` in the sweep.")
-    L.append("")
-
-    # -- Table 3
-    others = [m for m in multi if m != "itinerary"]
-    known = [m for m in ("none", "rvo", "orca") if m in others]
-    others = known + [m for m in others if m not in known]
-    lo3, hi3 = PAPER["faster_than_rvo_orca"]
-    L.append("## Table 3 form: itinerary vs the other multi-robot methods")
-    L.append("")
-    if "itinerary" in methods and others:
-        L.append("| targets | method | itinerary (s) | method (s) | itinerary faster (%) "
-                 "| avoidance itinerary | avoidance method | collisions itinerary "
-                 "| collisions method | paper: itinerary faster (%) |")
-        L.append("|---:|---|---:|---:|---:|---:|---:|---:|---:|---|")
-        for t in tcounts:
-            for m in others:
-                paper = ("%.1f–%.1f vs RVO and ORCA (range)" % (lo3, hi3)
-                         if m in ("rvo", "orca") else "— (not in the paper)")
-                L.append("| %d | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
-                    t, m, _stat(_col(by, "itinerary", t, seeds, "makespan_s")),
-                    _stat(_col(by, m, t, seeds, "makespan_s")),
-                    _stat(_paired(by, m, "itinerary", t, seeds,
-                                  lambda a, b: pct(a["makespan_s"], b["makespan_s"]))),
-                    _stat(_col(by, "itinerary", t, seeds, "avoidance")),
-                    _stat(_col(by, m, t, seeds, "avoidance")),
-                    _stat(_col(by, "itinerary", t, seeds, "collisions")),
-                    _stat(_col(by, m, t, seeds, "collisions")), paper))
-        L.append("")
-        L.append("%% faster = (method − itinerary) / method × 100: positive when itinerary "
-                 "finishes sooner. Paper (Xu et al. 2024): the itinerary method finishes "
-                 "%.1f–%.1f %% sooner than RVO and ORCA, with fewer avoidance actions; the "
-                 "per-count values of its Table 3 are not available here, so only that "
-                 "published range is shown. `none` (no avoidance) is not in the paper: it "
-                 "shows the time the rules cost and the collisions they prevent." % (lo3, hi3))
-    else:
-        L.append("Needs `itinerary` and at least one other multi-robot method in the sweep.")
-    L.append("")
+    subjects = [m for m in ("itinerary", "adaptive") if m in methods]
+    for sub in subjects or ["itinerary"]:
+        _table2(L, by, methods, sub, robots, tcounts, seeds)
+    for sub in subjects or ["itinerary"]:
+        _table3(L, by, methods, multi, sub, tcounts, seeds)
 
     # -- bounds
     L.append("## Makespan vs the lower bounds")
@@ -574,6 +526,75 @@ def report(rows, out_dir, meta=None):
         f.write("\n".join(L))
     _plots(by, methods, multi, tcounts, seeds, out, meta, robots)
     return out / "report.md"
+
+
+def _pct(a, b):
+    return (a - b) / a * 100.0          # (% of a)
+
+
+def _table2(L, by, methods, sub, robots, tcounts, seeds):
+    L.append("## Table 2 form: %d robots (%s) vs one robot" % (robots, sub))
+    L.append("")
+    lo, hi = PAPER["saved_vs_single"]
+    if "single" in methods and sub in methods:
+        L.append("| targets | single robot (s) | %d robots, %s (s) | time saved (%%) "
+                 "| avoidance | paper: time saved (%%) |" % (robots, sub))
+        L.append("|---:|---:|---:|---:|---:|---|")
+        for t in tcounts:
+            L.append("| %d | %s | %s | %s | %s | %s |" % (
+                t, _stat(_col(by, "single", t, seeds, "makespan_s")),
+                _stat(_col(by, sub, t, seeds, "makespan_s")),
+                _stat(_paired(by, "single", sub, t, seeds,
+                              lambda a, b: _pct(a["makespan_s"], b["makespan_s"]))),
+                _stat(_col(by, sub, t, seeds, "avoidance")),
+                "%.1f–%.1f (range)" % (lo, hi)))
+        L.append("")
+        L.append("Paper (Xu et al. 2024): four robots save %.1f–%.1f %% of one robot's time "
+                 "over its target counts. The per-count values of its Table 2 are not "
+                 "available here, so only that published range is shown beside every row; "
+                 "it is not a per-row comparison." % (lo, hi))
+    else:
+        L.append("Needs the methods `single` and `%s` in the sweep." % sub)
+    L.append("")
+
+
+def _table3(L, by, methods, multi, sub, tcounts, seeds):
+    others = [m for m in multi if m != sub]
+    known = [m for m in ("none", "itinerary", "rvo", "orca") if m in others]
+    others = known + [m for m in others if m not in known]
+    lo3, hi3 = PAPER["faster_than_rvo_orca"]
+    L.append("## Table 3 form: %s vs the other multi-robot methods" % sub)
+    L.append("")
+    if sub in methods and others:
+        L.append("| targets | method | {0} (s) | method (s) | {0} faster (%) "
+                 "| avoidance {0} | avoidance method | collisions {0} "
+                 "| collisions method | paper: itinerary faster (%) |".format(sub))
+        L.append("|---:|---|---:|---:|---:|---:|---:|---:|---:|---|")
+        for t in tcounts:
+            for m in others:
+                paper = ("%.1f–%.1f vs RVO and ORCA (range)" % (lo3, hi3)
+                         if m in ("rvo", "orca") else "— (not in the paper)")
+                L.append("| %d | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+                    t, m, _stat(_col(by, sub, t, seeds, "makespan_s")),
+                    _stat(_col(by, m, t, seeds, "makespan_s")),
+                    _stat(_paired(by, m, sub, t, seeds,
+                                  lambda a, b: _pct(a["makespan_s"], b["makespan_s"]))),
+                    _stat(_col(by, sub, t, seeds, "avoidance")),
+                    _stat(_col(by, m, t, seeds, "avoidance")),
+                    _stat(_col(by, sub, t, seeds, "collisions")),
+                    _stat(_col(by, m, t, seeds, "collisions")), paper))
+        L.append("")
+        L.append("%% faster = (method − {0}) / method × 100: positive when {0} "
+                 "finishes sooner. Paper (Xu et al. 2024): the itinerary method finishes "
+                 "%.1f–%.1f %% sooner than RVO and ORCA, with fewer avoidance actions; the "
+                 "per-count values of its Table 3 are not available here, so only that "
+                 "published range is shown. `none` (no avoidance) is not in the paper: it "
+                 "shows the time the rules cost and the collisions they prevent. `adaptive` "
+                 "is the paper's rules with cost-aware type-1 choices (not in the paper)."
+                 .format(sub) % (lo3, hi3))
+    else:
+        L.append("Needs `%s` and at least one other multi-robot method in the sweep." % sub)
+    L.append("")
 
 
 def _span(seeds):

@@ -90,12 +90,18 @@ def subject_config(case):
 def record(case, ticks):
     plm, x0, length = case
     w = World(plm)
-    rec = Recording()
     targets, garage = subject(case)
     subj = w.add(0, 0, targets, garage)
     for i in range(3):
         w.add(i + 1, i + 1, [(x0 + 3000 * (i + 1), y(i + 1)), (x0 + 2000, y(4))],
               (x0 + length + 2500, y(i + 2)))
+    return record_world(w, subj, ticks)
+
+
+def record_world(w, subj, ticks):
+    """Run world w for `ticks`, recording body subj's inputs and commands:
+    -> (its firmware, the Recording)."""
+    rec = Recording()
     hal = subj.hal
     hal.gnss = _RecGnss(rec)
     hal.radio = _RecRadio(rec)
