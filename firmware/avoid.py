@@ -187,13 +187,22 @@ def _blocks_entry(fw, i):
 
 
 def exit_dead(fw):
-    """Does a body taken for dead block the end of my row I leave by?"""
+    """Does a body taken for dead stand ahead of me in my row, or block the
+    end of it I leave by? (Stopped behind others, I am in a dead end.)"""
     fw.want_row = fw.plm.row_of_t(fw.t)
     fw.want_dir = B_TO_A if fw.direction == A_TO_B else A_TO_B
     for i in range(fw.peers.n):
-        if fw.peers.gone(i, fw.now) and _blocks_entry(fw, i):
+        if fw.peers.gone(i, fw.now) and (_blocks_entry(fw, i) or _dead_ahead_in(fw, i)):
             return True
     return False
+
+
+def _dead_ahead_in(fw, i):
+    p = fw.peers
+    d = p.t[i] - fw.plm.row_t(fw.want_row)
+    if not (-(fw.plm.spacing >> 1) < d < fw.plm.spacing >> 1):
+        return False
+    return p.s[i] > fw.s if fw.direction == A_TO_B else p.s[i] < fw.s
 
 
 def followed(fw):
@@ -447,6 +456,11 @@ def _need_at(fw, near):
     if not near or fw.along <= -fw.corridor or fw.along >= fw.detour_distance:
         return 0
     lvl = _lane_level(fw, fw.ps)
+    if lvl < 0 and _outwards(fw, fw.ps) > -fw.corridor:
+        # short of my lane towards the row ends, but in my corridor (a body
+        # stopped at a row end): the motion check stops me there as on the
+        # lane itself, so I go round it one lane out
+        lvl = 0
     if lvl < 0 or lvl > fw.level:
         return 0
     return lvl + 1
@@ -469,6 +483,10 @@ def _oncoming(fw, i):
 
 def _lane_level(fw, s):
     # Which lane (0 = base, 1.. = detour lanes outward) the point s is on.
-    out = fw.lane_base - s if fw.side == SIDE_A else s - fw.lane_base
-    return (out + (fw.step >> 1)) // fw.step
+    return (_outwards(fw, s) + (fw.step >> 1)) // fw.step
+
+
+def _outwards(fw, s):
+    # mm from my base lane outwards (into the headland) to s
+    return fw.lane_base - s if fw.side == SIDE_A else s - fw.lane_base
 

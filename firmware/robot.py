@@ -58,7 +58,7 @@ restarted: see firmware/peers.py). Then it plans from where it stands:
 The remaining rows are worked from the end of their range nearer to the
 robot (plan.resume_path), and the route ends at the garage, as always.
 """
-from firmware import avoid, claims
+from firmware import avoid, claims, takeover
 from firmware.crc import crc16, crc16_byte, INIT as CRC_INIT
 from firmware.fixed import mulq, hypot, put32, scale
 from firmware.gnss import NmeaReader
@@ -67,7 +67,8 @@ from firmware.itinerary import (Itinerary, encode_into, decode_into, MAX_FRAME,
                                 IN_ROW, SPRAYING, WAITING, DETOUR, HOMING, DONE,
                                 NO_FIX)
 from firmware.peers import PeerTable, age
-from firmware.plan import (A_TO_B, B_TO_A, global_path, defer_row, move_row, route, route_ms,
+from firmware.plan import (A_TO_B, B_TO_A, LocalPath, global_path, defer_row, move_row,
+                           route, route_ms,
                            side_of, lane_s,
                            resume_path, row_exit, row_work,
                            WP_LANE, WP_ENTRY, WP_SPRAY, WP_EXIT, WP_OUT,
@@ -82,6 +83,13 @@ _BODY = 17
 # spraying when it went down (its stop is within arrive_mm; GNSS noise adds
 # a few cm): it is sprayed again from there, driving back along the row line.
 _BACK_MM = 100
+
+
+def _put(d, key, v):
+    if key in d:
+        d[key].append(v)
+    else:
+        d[key] = [v]
 
 
 def mission_id(robot, targets):
@@ -108,7 +116,8 @@ class Config:
                  fix_timeout_ms=None, arrive_mm=20, max_peers=16,
                  first_direction=None, max_delay_ms=1000, settle_ms=None,
                  lane_claims=True, radio_range_mm=0, gone_ms=30000, coast_ms=300,
-                 adaptive=False, turn_ms=0):
+                 adaptive=False, turn_ms=0, mission=None, owners=None, fleet=0,
+                 takeover_ms=0):
         self.robot = robot
         self.priority = priority
         self.plm = plm
@@ -166,6 +175,14 @@ class Config:
         # planner's cost of a corner).
         self.adaptive = adaptive
         self.turn_ms = turn_ms
+        # The whole mission (firmware/takeover.py): every target (world mm)
+        # and its owner; `targets` are mine among them. fleet: robots 0 ..
+        # fleet - 1. takeover_ms: a robot silent so long within range has
+        # its targets taken over (0: never).
+        self.mission = mission if mission is not None else targets
+        self.owners = owners if owners is not None else [robot] * len(self.mission)
+        self.fleet = fleet if fleet else max([robot] + list(self.owners)) + 1
+        self.takeover_ms = takeover_ms
 
 
 class Counters:
@@ -182,7 +199,10 @@ class Counters:
              # repeated with an old time; far peers replaced by nearer ones
              "claims", "claim_wait", "fixes_stale", "peers_evicted",
              # targets given up: a dead body stands where they are sprayed from
-             "given_up")
+             "given_up",
+             # takeover (firmware/takeover.py): targets of silent robots that
+             # came to me; mine given to the others on coming back
+             "taken_over", "given_away")
 
     def __init__(self):
         for name in self.NAMES:
@@ -331,9 +351,39 @@ class Firmware:
         rec[3] = (n >> 8) & 0xff
         rec[4] = n & 0xff
         self.rec = rec
+        self._mission()
         if self.nvs is not None:
             self._restore()
         self._plan_from_garage()
+
+    def _mission(self):
+        # what firmware/takeover.py keeps per mission target, and each of my
+        # targets' place in the mission (-1: not in it)
+        c = self.cfg
+        plm = self.plm
+        self.mission = [(int(p[0]), int(p[1])) for p in c.mission]
+        self.resp = bytearray(c.owners)
+        self.seen = bytearray((len(self.mission) + 7) // 8)
+        self.mrow = [plm.nearest_row(p[0], p[1]) for p in self.mission]
+        self.m_s = [plm.s_of(p[0], p[1]) for p in self.mission]
+        self.own_m = []
+        for p in c.targets:
+            m = 0
+            while m < len(self.mission) and not (
+                    self.mission[m] == (int(p[0]), int(p[1])) and c.owners[m] == c.robot
+                    and m not in self.own_m):
+                m += 1
+            self.own_m.append(m if m < len(self.mission) else -1)
+        self.fleet_n = c.fleet
+        self.fleet_low = 0
+        self.spr_robot = [takeover.NOBODY] * c.max_peers   # per peer slot: whose spray
+        self.spr_m = [-1] * c.max_peers                     # ... at which mission target
+        self.taken = bytearray(32)      # robots taken over (a bit per id)
+        self.cut = False                # cut off from a majority (takeover rule 2)
+        self.cut_since = self.cut_g = 0
+        self.give = False               # rule 2 is due
+        self.home_wait = False          # gone home to wait for my last row
+        self.due = -1                   # a robot to take over (rule 1)
 
     def _plan_from_garage(self):
         # the plan for every target not sprayed yet, from my garage
@@ -429,19 +479,44 @@ class Firmware:
     def _sprayed(self, i):
         return self.rec[_NVS_HEAD + (i >> 3)] & (1 << (i & 7))
 
+    def _mine(self, i):
+        # my target i is still mine to spray (not sprayed, not given away)
+        m = self.own_m[i]
+        return not self._sprayed(i) and (m < 0 or self.resp[m] == self.cfg.robot)
+
+    def _taken(self, m):
+        # mission target m is one I took over and nobody is known to have sprayed
+        return (self.resp[m] == self.cfg.robot and self.cfg.owners[m] != self.cfg.robot
+                and not takeover.seen(self, m))
+
     def _unsprayed(self):
+        # what I have to spray: my targets, then those I took over
         out = []
         tg = self.cfg.targets
         for i in range(len(tg)):
-            if not self._sprayed(i):
+            if self._mine(i):
                 out.append((int(tg[i][0]), int(tg[i][1])))
+        for m in range(len(self.mission)):
+            if self._taken(m):
+                out.append(self.mission[m])
         return out
+
+    def _point(self, x):
+        # the target of spray index x (mine, or n + a mission index)
+        n = len(self.cfg.targets)
+        return self.cfg.targets[x] if x < n else self.mission[x - n]
 
     def _mark(self, i):
         # Target i is sprayed: set its bit and write the record. Once per
         # target; allocation-free (the HAL's write is the board's affair).
+        n = len(self.cfg.targets)
+        if i >= n:
+            takeover.see(self, i - n)   # (a target taken over: not in the record)
+            return
         if i < 0 or self._sprayed(i):
             return
+        if self.own_m[i] >= 0:
+            takeover.see(self, self.own_m[i])
         self.rec[_NVS_HEAD + (i >> 3)] |= 1 << (i & 7)
         self._save()
 
@@ -463,7 +538,10 @@ class Firmware:
         # spraying lead_pts); with a lead, even an empty plan goes home by
         # the lanes, never straight.
         todo = self.paths[self.k:]
-        if todo or lead is not None:
+        # Straight home only from the garage itself: from anywhere else an
+        # empty plan (every target done or given up on a re-plan) goes home
+        # by the lanes too, never straight across the crop.
+        if todo or lead is not None or hypot(s0 - self.gs, t0 - self.gt) > self.cfg.radius:
             wps = route(self.plm, todo, (s0, t0), (self.gs, self.gt),
                         self.cfg.lane_offset)
         else:
@@ -494,12 +572,11 @@ class Firmware:
         avail = {}
         tg = self.cfg.targets
         for i in range(len(tg)):
-            if not self._sprayed(i):
-                key = (int(tg[i][0]), int(tg[i][1]))
-                if key in avail:
-                    avail[key].append(i)
-                else:
-                    avail[key] = [i]
+            if self._mine(i):
+                _put(avail, (int(tg[i][0]), int(tg[i][1])), i)
+        for m in range(len(self.mission)):
+            if self._taken(m):
+                _put(avail, self.mission[m], len(tg) + m)
         out = []
         k = 0
         for w in wps:
@@ -754,12 +831,14 @@ class Firmware:
         c.peers_dropped = self.peers.dropped
         c.peers_evicted = self.peers.evicted
         self._note_bodies()
+        takeover.check(self)
 
     def _take(self, n):
         # one received frame of n bytes into the peer table
         if decode_into(self.rxbuf, n, self.rx) and self.rx.robot != self.cfg.robot:
             self.counters.frames_rx += 1
-            self.peers.update(self.rx, self.now, self.plm, self._lag())
+            if self.peers.update(self.rx, self.now, self.plm, self._lag()):
+                takeover.watch(self, self.peers.find(self.rx.robot))
         else:
             self.counters.frames_rejected += 1
 
@@ -785,6 +864,8 @@ class Firmware:
 
     def _control(self):
         self.vx = self.vy = self.spray = 0
+        if (self.due >= 0 or self.give) and not self.listening and self._in_siding():
+            self._new_work()
         if self.state == DONE and not (self.blockers and self._revive()):
             return
         if self.listening and not self._listened():
@@ -847,7 +928,11 @@ class Firmware:
             self.goal_t = self.t
         else:
             k = self.wk[i]
-            if (k == WP_LANE or k == WP_OUT) and self.level:
+            # (a detour lane is on my side: a lane point of the other side,
+            # the far end of a crossing round the field's end, is not moved
+            # onto it)
+            if ((k == WP_LANE or k == WP_OUT) and self.level
+                    and side_of(self.plm, self.ws[i]) == self.side):
                 self.goal_s = self._lane_at(self.level)
             else:
                 self.goal_s = self.ws[i]
@@ -870,6 +955,14 @@ class Firmware:
             self.state = SPRAYING
             self.spray_start = self.now
             self._spraying(0)
+            return False
+        if k == WP_GARAGE and self.home_wait:
+            self.home_wait = False      # (_wait_home: out again from here)
+            self.me.sides = self.me.held = 0     # home: nothing claimed
+            self.counters.replans += 1
+            self._plan_from_garage()
+            self.state = GARAGE
+            self.parked = True
             return False
         if k == WP_GARAGE:
             self.state = DONE
@@ -976,6 +1069,8 @@ class Firmware:
             if not avoid.row_waitable(self) and self._other_way_free():
                 self._count_defer(code)
                 self._flip_last()
+            elif self._siding_in(self.want_row):
+                self._wait_home()
             return False
         if avoid.row_left(self):
             return False                # (it leaves by the end I wait at)
@@ -986,6 +1081,25 @@ class Firmware:
         self._goal()
         self._claim()
         return False
+
+    def _siding_in(self, row):
+        # Is the siding I stand in inside `row` itself (I turned back from
+        # it, or came out of it, and it is my last row)?
+        k = self.wk[self.wi]
+        return (self.wr[self.wi] == row and (k == WP_EXIT or k == WP_OUT)
+                and claims.in_row(self))
+
+    def _wait_home(self):
+        # My last row is not free, and I stand in its own siding: the robots
+        # working it towards me would come out through me (they stop behind
+        # me, I wait for them: no way out). I wait at my garage instead (a
+        # siding in no row) and set out again from there for what is left.
+        self.home_wait = True
+        self.k = len(self.paths)
+        self.counters.replans += 1
+        self._rebuild()
+        self._goal()
+        self._claim()
 
     def _count_defer(self, code):
         if code == avoid.C1A:
@@ -1086,12 +1200,15 @@ class Firmware:
         kc = self._k_of(j)
         if self.path_type != WORKING or kc < 0 or self.paths[kc].row != j:
             return False
+        # (a dead body further on in the row, behind the robot I stopped
+        # for, makes it a dead end from this end as well)
+        dead_end = avoid.exit_dead(self)
         left = []
         for i in range(self.wi, len(self.wk)):
             if self.wk[i] == WP_SPRAY and self.wr[i] == j and self.wx[i] >= 0:
                 b = self._dead_on(self.ws[i], self.wt[i])
                 if b < 0:
-                    left.append(self.cfg.targets[self.wx[i]])
+                    left.append(self._point(self.wx[i]))
                 else:
                     # no room to stand there from either end while it lies
                     # there: given up until it is heard again (_revive)
@@ -1108,7 +1225,7 @@ class Firmware:
         lp = self.paths[-1]
         if not left:
             self.paths.pop()            # (nothing left there)
-        elif lp.direction != back and self.peers.gone(self.block_i, self.now):
+        elif lp.direction != back and (self.peers.gone(self.block_i, self.now) or dead_end):
             lp.direction = back         # from the other end
             lp.targets.reverse()
         self.k = kc
@@ -1138,6 +1255,54 @@ class Firmware:
             if min(p.s[i], e) - c < s < max(p.s[i], e) + c:
                 return p.its[i].robot
         return -1
+
+    def _new_work(self):
+        # Takeover (firmware/takeover.py): targets of a silent robot came to
+        # me (rule 1), or mine went to the others (rule 2): the plan for
+        # what I have now, from where I am, my current row finished first.
+        n = 0
+        if self.give:
+            self.give = False
+            n = takeover.give_away(self)
+            self.counters.given_away += n
+        if self.due >= 0:
+            k = takeover.take(self, self.due)
+            self.due = -1
+            self.counters.taken_over += k
+            n += k
+        if not n:
+            return
+        self.counters.replans += 1
+        if self.state == DONE or self.parked:
+            self.blockers = []
+            self._plan_from_garage()
+            self.state = GARAGE
+            self.parked = True
+            return
+        self._replan_here()
+
+    def _in_siding(self):
+        # Home, or past my last spray in a row with no claim held (at or
+        # short of its exit gate): where the plan may change (never on a
+        # lane claim granted for the old way, nor half-way through a row)
+        k = self.wk[self.wi]
+        return (self.state == DONE or self.parked
+                or ((k == WP_EXIT or k == WP_OUT) and not self.me.held
+                    and self.state != SPRAYING))
+
+    def _replan_here(self):
+        # Out of the row I am in by the end I was heading for (its path
+        # kept, empty, for the rules that act on the row I am in), then a
+        # new plan for the rest from that end.
+        j = self.wr[self.wi]
+        d = self.wd[self.wi]
+        side = SIDE_B if d == A_TO_B else SIDE_A
+        rest = resume_path(self.plm, self._unsprayed(), j, A_TO_B if side == SIDE_A else B_TO_A)
+        self.paths = [LocalPath(j, d, [])] + rest
+        self.k = 1
+        self._rebuild()
+        self._goal()
+        self._claim()
 
     def _revive(self):
         # Home with targets given up for a dead body: if one of those robots

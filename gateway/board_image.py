@@ -13,7 +13,7 @@ ROOT = pathlib.Path(__file__).resolve().parent.parent
 BOARD_MODULES = (
     "firmware/__init__.py", "firmware/avoid.py", "firmware/claims.py", "firmware/crc.py",
     "firmware/field.py", "firmware/fixed.py", "firmware/gnss.py", "firmware/itinerary.py",
-    "firmware/peers.py", "firmware/plan.py", "firmware/robot.py",
+    "firmware/peers.py", "firmware/plan.py", "firmware/robot.py", "firmware/takeover.py",
     "firmware/boards/__init__.py", "firmware/boards/board_main.py", "firmware/boards/bno055.py",
     "firmware/boards/devices.py", "firmware/boards/espnow_radio.py",
     "firmware/boards/lora_radio.py", "firmware/boards/hil.py", "firmware/boards/link.py",

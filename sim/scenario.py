@@ -107,6 +107,7 @@ class Robots:
     turn_rate: float      # deg/s
     garage: list[tuple[float, float]]   # exactly `count` slots after loading
     cmd_timeout: float = 0.3            # s: the motor watchdog (a body stops on older commands)
+    takeover: float = 30.0              # s: a robot silent so long has its targets taken over (0: never)
 
 
 @dataclass
@@ -255,7 +256,8 @@ def _one_line(e) -> str:
 # section -> allowed keys (None = no paper default; handled specially)
 _SCHEMA = {
     "field": ("a1", "b1", "spacing", "rows", "headland", "origin"),
-    "robots": ("count", "priorities", "speed", "radius", "turn_rate", "garage", "cmd_timeout"),
+    "robots": ("count", "priorities", "speed", "radius", "turn_rate", "garage", "cmd_timeout",
+               "takeover"),
     "targets": ("count", "seed", "assignment", "points", "owners"),
     "timing": ("tick", "spray", "safe_distance", "max_time", "stall_time"),
     "radio": ("loss", "delay", "range"),
@@ -526,8 +528,11 @@ def _build(raw, ctx, source, default_name, *, robots=None, targets=None, seed=No
     cmd_timeout = _num(ctx, S, "cmd_timeout", val(S, "cmd_timeout"))
     if cmd_timeout <= 0:
         raise ctx.err(S, "cmd_timeout", cmd_timeout, "must be > 0")
+    takeover = _num(ctx, S, "takeover", val(S, "takeover"))
+    if takeover < 0:
+        raise ctx.err(S, "takeover", takeover, "must be >= 0 (0: never take over)")
     rob = Robots(count=count, priorities=priorities, speed=speed, radius=radius,
-                 turn_rate=turn_rate, garage=garage, cmd_timeout=cmd_timeout)
+                 turn_rate=turn_rate, garage=garage, cmd_timeout=cmd_timeout, takeover=takeover)
 
     # -- targets
     S = "targets"

@@ -8,6 +8,7 @@ Scenario files are in tests/scenarios/coordination/ (the two user reports are
 copies of /work/shared/scenarios/); the small cases are built from dicts with
 ``sim.scenario.from_dict``. A failing case names its run folder: its
 scenario.toml repeats the run with ``ridgelink run FILE --transport inproc``."""
+import copy
 import math
 import pathlib
 
@@ -292,11 +293,15 @@ DEAD = {
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", sorted(DEAD))
-def test_dead_robots_are_worked_round(name, tmp_path):
+@pytest.mark.parametrize("name,takeover", [(n, 30.0) for n in sorted(DEAD)]
+                         + [("dead-in-a-row", 0.0), ("dead-beside-a-target", 0.0)])
+def test_dead_robots_are_worked_round(name, takeover, tmp_path):
     # Silent for gone_ms, a robot is taken for dead: its claims no longer
-    # bind, its body stays; the others finish all their own targets.
+    # bind, its body stays; the others finish all their own targets, and
+    # with takeover on, the dead robot's too where there is room.
     sc, transport = DEAD[name]
+    sc = copy.deepcopy(sc)
+    sc.robots.takeover = takeover
     s = run(sc, "itinerary", str(tmp_path), transport=transport, picture=False)
     v = s["verdict"]
     assert v["safe"] and v["live"], describe(s, tmp_path)

@@ -83,8 +83,9 @@ def test_killed_robot_process(tmp_path):
     assert not s["complete"]
     r1 = [r for r in s["per_robot"] if r["id"] == 1][0]
     assert r1["unresponsive"]
-    left = [u for u in s["unsprayed"]]
-    assert left and all(u["owner"] == 1 for u in left)
+    # the others took its targets over (firmware/takeover.py) and sprayed them
+    assert not s["unsprayed"]
+    assert sum(r["taken_over"] for r in s["per_robot"]) > 0 and r1["taken_over"] == 0
     faults = [json.loads(l) for l in open(tmp_path / "events.jsonl") if '"fault"' in l]
     assert faults and faults[0]["robot"] == 1
     for pid in box["procs"].pids().values():

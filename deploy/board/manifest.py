@@ -11,7 +11,7 @@ package(
     "firmware",
     files=(
         "__init__.py", "avoid.py", "claims.py", "crc.py", "field.py", "fixed.py", "gnss.py",
-        "itinerary.py", "peers.py", "plan.py", "robot.py",
+        "itinerary.py", "peers.py", "plan.py", "robot.py", "takeover.py",
         "boards/__init__.py", "boards/board_main.py", "boards/bno055.py", "boards/devices.py",
         "boards/espnow_radio.py", "boards/lora_radio.py", "boards/hil.py", "boards/link.py",
         "boards/memory.py", "boards/views.py",

@@ -32,7 +32,10 @@ def config_from_dict(d):
                   headland=d["headland"], peer_timeout_ms=d["peer_timeout_ms"],
                   avoid=d["method"] != "none", radio_range_mm=d.get("radio_range_mm", 0),
                   coast_ms=d.get("coast_ms", 300), adaptive=d["method"] == "adaptive",
-                  turn_ms=d.get("turn_ms", 0))
+                  turn_ms=d.get("turn_ms", 0),
+                  mission=[tuple(p) for p in d["mission"]] if "mission" in d else None,
+                  owners=d.get("owners"), fleet=d.get("fleet", 0),
+                  takeover_ms=d.get("takeover_ms", 0))
 
 
 class _PoolRadio(memory.Radio):

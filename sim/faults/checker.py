@@ -10,7 +10,10 @@ decide (Jepsen-style):
   fault that takes a robot out of the work (pause, disconnect, GNSS off,
   stuck or degraded below RTK float) hit it until the end of the run; a
   target is also explained when such a robot's body stands where it is
-  sprayed from (within the clearance the fleet keeps, 2 1/3 radii).
+  sprayed from (within the clearance the fleet keeps, 2 1/3 radii, plus
+  the way a dead body may have coasted after its last frame, which the
+  others cannot see: its speed over the motor watchdog's time and two
+  ticks).
 - `violations`: what went wrong and when: collision, crop_damage, stalled,
   timed_out, unsprayed (unexplained), not_home (unexplained), and broken
   invariants: a corrupted frame some firmware did not reject
@@ -50,12 +53,15 @@ def explanation(run, robot, t_max):
 def _blockers(run, why_robot):
     """Targets that a robot taken out of the work to the end leaves no room
     to spray: its body stands within the fleet's clearance (two radii and a
-    third, the corridor the firmware keeps) of the point it is sprayed from.
-    target -> explanation."""
+    third, the corridor the firmware keeps) of the point it is sprayed from,
+    or within the way it may have coasted beyond that (firmware/avoid.py's
+    _coast: the others know only its last frame). target -> explanation."""
     out = {}
     if not len(run.targets):
         return out
-    clear = run.bodies.radius * (2.0 + 1.0 / 3.0)
+    r = run.sc.robots
+    clear = (run.bodies.radius * (2.0 + 1.0 / 3.0)
+             + r.speed * (r.cmd_timeout + 2 * run.tick_ms / 1000.0))
     room = run.metrics.spray_room(run.bodies.pos)
     for j, i in enumerate(run.ids):
         if why_robot[i] is None:

@@ -39,6 +39,12 @@ def robot_configs(sc, method):
             "radio_range_mm": _mm(sc.radio.range),
             # the motor watchdog: how far a dead robot's body may coast
             "coast_ms": _mm(r.cmd_timeout),
+            # the whole mission, for taking over a silent robot's targets
+            # (firmware/takeover.py; `single`: robot 0 owns every target)
+            "mission": [[_mm(p[0]), _mm(p[1])] for p in tg.points],
+            "owners": [0 if method == "single" else o for o in tg.owners],
+            "fleet": n,
+            "takeover_ms": _mm(r.takeover),
             # a quarter turn in place (the adaptive method's cost of a corner)
             "turn_ms": int(round(90000.0 / r.turn_rate)),
         })

@@ -300,6 +300,13 @@ class Run:
                                   "x": round(float(x), 3), "y": round(float(y), 3)})
         self.counters[j] = list(counters)
 
+    def _survivors_home_s(self):
+        home = self.metrics.home_ms
+        live = self._live()
+        if not live or any(home[k] < 0 for k in live):
+            return None
+        return max(int(home[k]) for k in live) / 1000.0
+
     def finished(self):
         home = self.metrics.home_ms
         for k in self._live():
@@ -362,6 +369,9 @@ class Run:
                 "frames_tx": c["frames_tx"], "frames_rx": c["frames_rx"],
                 "frames_rejected": c["frames_rejected"], "nmea_rejected": c["nmea_rejected"],
                 "given_up": c["given_up"],
+                # targets of silent robots it took over; its own it gave to
+                # the others on coming back (firmware/takeover.py)
+                "taken_over": c["taken_over"], "given_away": c["given_away"],
                 "unresponsive": i in self.unresponsive,
                 "watchdog_stops": self.watchdog_stops[j],
             })
@@ -374,6 +384,9 @@ class Run:
             "method": self.method, "seed": self.sc.seed, "scenario": self.sc.name,
             "robots": n, "transport": self.transport.name, "clock": self.clock,
             "makespan_s": m.makespan_ms / 1000.0 if m.makespan_ms >= 0 else None,
+            # every robot still running home (those killed or given up left
+            # out): the makespan of a run that lost robots
+            "makespan_survivors_s": self._survivors_home_s(),
             "complete": complete,
             "timed_out": self.tick >= self.max_ticks and not self.finished(),
             "stalled": self.stalled is not None,

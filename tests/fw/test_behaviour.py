@@ -292,3 +292,40 @@ def test_lower_priority_makes_room_at_crossings():
         run(w)
         assert c(r1).back_off >= 1
         assert c(r0).back_off == 0
+
+
+def test_a_detour_at_a_field_corner_never_cuts_across_the_crop():
+    # Homing round the far end of the field, on a detour lane round a dead
+    # body in the B lane near the corner: the lane point of the other side
+    # used to be moved onto this side's detour lane, so the robot took it
+    # as reached and drove straight for its garage, across 7 crop rows
+    # (chaos seed 19 of 2026-12-18, two kills). It must keep off the crop
+    # (here it waits at the corner: the body leaves no way it can argue).
+    w = World()
+    sub = w.add(0, 0, [(12000, y(18))], (A_GARAGE, y(12)))
+    body = w.add(1, 1, [], (16500, y(19) + 500))
+    w.run(3, until=lambda w: False)
+    w.reboot(body, after_ms=10 ** 9)          # heard, then dead for good
+    w.run(300, until=lambda w: w.home(sub))
+    assert c(sub).detour_4 >= 1
+    assert w.crop_hits(sub) == 0 and w.row_violations(sub) == []
+    assert w.min_dist >= 2 * RADIUS
+
+
+def test_robots_in_single_file_behind_a_dead_body_turn_back_last_first():
+    # A robot dies in the middle of row 8 while two others work it behind
+    # it: the rear one turns back first (nobody follows it), then the
+    # front one; what lies beyond the body is worked from the other end.
+    # (A body further on, behind the robot it stopped for, used to count
+    # only at the row's end: both waited for ever.)
+    w = World()
+    body = w.add(2, 2, [(10000, y(8))], (A_GARAGE, y(9)), gone_ms=20000)
+    front = w.add(0, 0, [(12500, y(8))], (A_GARAGE, y(8)), gone_ms=20000, start_ms=3000)
+    rear = w.add(1, 1, [(9000, y(8)), (13500, y(8))], (A_GARAGE, y(7)), gone_ms=20000,
+                 start_ms=6000)
+    w.run(120, until=lambda w: body.fw.counters.sprayed == 1)
+    w.reboot(body, after_ms=10 ** 9)
+    assert w.run(900, until=lambda w: w.home(front) and w.home(rear))
+    assert w.min_dist >= 2 * RADIUS
+    assert w.crop_hits(front) == w.crop_hits(rear) == 0
+    assert w.spray_counts(front) == [1] and w.spray_counts(rear) == [1, 1]

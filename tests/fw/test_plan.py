@@ -130,3 +130,4 @@ def test_route_from_garage_and_back():
 
 def test_local_path_repr():
     assert repr(LocalPath(3, 1, [(1, 2)])) == "LocalPath(3, 1, [(1, 2)])"
+

@@ -1,0 +1,198 @@
+"""Fail-operational fleet: a silent robot's targets taken over by the others
+(beyond the paper; see the README, "A dead robot's targets").
+
+Every robot is configured with the whole mission: every target and the
+robot that owns it (`Config.mission`, `Config.owners`). Each keeps, per
+mission target, the robot responsible for it (`fw.resp`: the owner at
+first) and whether it is known to be sprayed (`fw.seen`), and learns the
+second from the itinerary frames it hears: a robot that is heard spraying
+at the spray point of a target it is responsible for, and later heard not
+spraying, has sprayed it (its firmware stops a spray only when the spray
+time is over; a robot that dies mid-spray is never heard to stop, so the
+target counts as not sprayed).
+
+Rules, each computed alike by every robot from what it heard:
+1. Takeover: a robot silent for `takeover_ms` within radio range (not
+   driven out of it, not home and done) is taken over by the robots that
+   hear each other — if they are a majority of the fleet (or exactly half
+   with its lowest id among them: a robot cannot tell a dead peer from a
+   cut-off one, and two halves of a partition must not both take over).
+   Its targets not known sprayed are split among those robots in rows:
+   the rows in order, cut into contiguous blocks of about equal target
+   counts, one block per robot in id order. Each robot adds its block to
+   its plan; the split is recorded in `resp`, so a robot that dies later
+   passes on what it took in the same way.
+2. Coming back: a robot cut off from a majority for `takeover_ms`, with
+   every other robot silent within range (so it was a partition, not a
+   range or a death), knows on hearing them again that they took its
+   targets: it keeps only what it is spraying and goes home.
+
+What a robot takes it does not give back when the silent robot returns:
+the one that returns resumes only what nobody took (rule 2), and a target
+both spray is sprayed twice, the safe failure (never skipped). Safety is
+untouched: taken targets are ordinary targets of the plan, and a silent
+robot's body and last claims stay where they were (firmware/claims.py).
+
+check() and watch() run on the tick and allocate nothing; take() and
+give_away() re-plan (they may allocate).
+"""
+from firmware.itinerary import SPRAYING, DONE
+
+NOBODY = 255            # resp of a target nobody in my view is to spray
+
+
+def watch(fw, i):
+    """A frame of peer slot i was taken: follow its spray."""
+    p = fw.peers.its[i]
+    if fw.spr_robot[i] != p.robot:
+        fw.spr_robot[i] = p.robot
+        fw.spr_m[i] = -1
+    if p.state == SPRAYING:
+        if fw.spr_m[i] < 0:
+            fw.spr_m[i] = _match(fw, i)
+    elif fw.spr_m[i] >= 0:
+        see(fw, fw.spr_m[i])
+        fw.spr_m[i] = -1
+
+
+def _match(fw, i):
+    # the mission target of peer i's spray point among those its robot is
+    # responsible for (in my view) and not known sprayed (-1: none; never
+    # another robot's target: that could leave a plant unsprayed)
+    return _find(fw, fw.plm.row_of_t(fw.peers.tt[i]), fw.peers.ts[i], fw.peers.its[i].robot)
+
+
+def _find(fw, row, s, r):
+    for m in range(len(fw.mrow)):
+        if fw.mrow[m] == row and fw.resp[m] == r and _near(fw.m_s[m], s):
+            if not seen(fw, m):
+                return m
+    return -1
+
+
+def _near(a, b):
+    d = a - b
+    return -50 <= d <= 50
+
+
+def see(fw, m):
+    fw.seen[m >> 3] |= 1 << (m & 7)
+
+
+def seen(fw, m):
+    return fw.seen[m >> 3] & (1 << (m & 7))
+
+
+def check(fw):
+    """Per tick: rules 1 and 2. Returns True when the plan must change."""
+    if not fw.cfg.takeover_ms:
+        return False
+    g = _group(fw)
+    if 2 * g < fw.fleet_n and g + _silent_in_range(fw) == fw.fleet_n:
+        if not fw.cut:
+            fw.cut = True
+            fw.cut_since = fw.now
+            fw.cut_g = g
+        return False
+    if fw.cut:
+        fw.cut = False
+        if g > fw.cut_g and _age(fw.now, fw.cut_since) >= fw.cfg.takeover_ms:
+            fw.give = True      # rule 2 (applied by the firmware at a safe point)
+            return True
+    if not _majority(fw, g):
+        return False
+    for i in range(fw.peers.n):
+        if _due(fw, i):
+            fw.due = fw.peers.its[i].robot
+            return True
+    return False
+
+
+def _age(now, then):
+    d = (now - then) & 0x3FFFFFFF
+    return d - 0x40000000 if d >= 0x20000000 else d
+
+
+def _alive(fw, i):
+    return not fw.peers.silent(i, fw.now, fw.cfg.peer_timeout_ms)
+
+
+def _group(fw):
+    # me and the robots I hear (home or not)
+    g = 1
+    for i in range(fw.peers.n):
+        if _alive(fw, i):
+            g += 1
+    return g
+
+
+def _silent_in_range(fw):
+    n = 0
+    for i in range(fw.peers.n):
+        if not _alive(fw, i) and not fw.peers.away(i, fw.now):
+            n += 1
+    return n
+
+
+def _majority(fw, g):
+    if 2 * g > fw.fleet_n:
+        return True
+    if 2 * g < fw.fleet_n:
+        return False
+    low = fw.cfg.robot
+    for i in range(fw.peers.n):
+        if _alive(fw, i) and fw.peers.its[i].robot < low:
+            low = fw.peers.its[i].robot
+    return low == fw.fleet_low
+
+
+def _due(fw, i):
+    p = fw.peers
+    r = p.its[i].robot
+    if fw.taken[r >> 3] & (1 << (r & 7)):
+        return False
+    if not p.silent(i, fw.now, fw.cfg.takeover_ms) or p.away(i, fw.now):
+        return False
+    return p.its[i].state != DONE
+
+
+# -- re-planning (may allocate) -------------------------------------------------
+def take(fw, r):
+    """Rule 1 for silent robot r: split its targets not known sprayed among
+    the robots I hear and me. -> how many came to me."""
+    fw.taken[r >> 3] |= 1 << (r & 7)
+    who = [fw.cfg.robot]
+    for i in range(fw.peers.n):
+        if _alive(fw, i):
+            who.append(fw.peers.its[i].robot)
+    who.sort()
+    left = [m for m in range(len(fw.mrow)) if fw.resp[m] == r and not seen(fw, m)]
+    # rows in order, along each row by s: contiguous blocks of ~equal counts
+    left.sort(key=lambda m: (fw.mrow[m], fw.m_s[m], m))
+    n = len(left)
+    mine = 0
+    for k in range(n):
+        # whole rows stay in one block: a row goes where its first target does
+        m = left[k]
+        b = (_row_start(fw, left, k) * len(who)) // n
+        fw.resp[m] = who[b]
+        if who[b] == fw.cfg.robot:
+            mine += 1
+    return mine
+
+
+def _row_start(fw, left, k):
+    while k > 0 and fw.mrow[left[k - 1]] == fw.mrow[left[k]]:
+        k -= 1
+    return k
+
+
+def give_away(fw):
+    """Rule 2: my own targets not sprayed belong to the others now.
+    -> how many."""
+    n = 0
+    for m in range(len(fw.mrow)):
+        if fw.resp[m] == fw.cfg.robot and not seen(fw, m):
+            fw.resp[m] = NOBODY
+            n += 1
+    return n

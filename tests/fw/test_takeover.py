@@ -1,0 +1,127 @@
+# A silent robot's targets taken over by the others (firmware/takeover.py),
+# on the world stand-in: every robot configured with the whole mission.
+# Runs under CPython and MicroPython.
+from world import World
+
+A_GARAGE = -2500
+DEAD = 10 ** 9          # a reboot this far ahead: the firmware is dead
+
+
+def y(j):
+    return -9000 + (j - 1) * 1000
+
+
+# owner -> targets (rows 2..16 of the paper field)
+PLAN = {0: [(4000, y(2)), (9000, y(5))],
+        1: [(6000, y(6)), (12000, y(9)), (3000, y(12)), (8000, y(15)), (10000, y(16))],
+        2: [(5000, y(3)), (7000, y(8))]}
+
+
+def fleet(takeover_ms=10000, robots=(0, 1, 2)):
+    w = World()
+    mission = []
+    owners = []
+    for r in sorted(PLAN):
+        mission += PLAN[r]
+        owners += [r] * len(PLAN[r])
+    bodies = {}
+    for r in robots:
+        bodies[r] = w.add(r, r, PLAN[r], (A_GARAGE, y(2 + r)), mission=mission, owners=owners,
+                          fleet=len(PLAN), takeover_ms=takeover_ms, gone_ms=20000)
+    return w, bodies
+
+
+def living_home(w, dead):
+    return all(b.fw.state == 7 for b in w.bodies if b not in dead)
+
+
+def sprayed_once_or_more(w, bodies):
+    # ground truth: every mission target sprayed by some body (a whole spray
+    # run within 0.1 m of its point on the row line)
+    plm = w.plm
+    out = []
+    for r in sorted(PLAN):
+        for p in PLAN[r]:
+            s, t = plm.s_of(p[0], p[1]), plm.row_t(plm.nearest_row(p[0], p[1]))
+            n = 0
+            for b in w.bodies:
+                for x, yy, ms in b.sprays:
+                    bs, bt = w.field(x, yy)
+                    if ms >= 3000 and abs(bs - s) <= 100 and abs(bt - t) <= 100:
+                        n += 1
+            out.append(n)
+    return out
+
+
+def run_until_first_spray(w, b):
+    k = 0
+    while b.fw.counters.sprayed == 0 and k < 3000:
+        w.step()
+        k += 1
+    assert b.fw.counters.sprayed == 1
+
+
+def test_a_dead_robots_targets_are_sprayed_by_the_others():
+    w, b = fleet()
+    run_until_first_spray(w, b[1])
+    w.reboot(b[1], after_ms=DEAD)          # robot 1 dies after its first spray
+    assert w.run(1500, until=lambda w: living_home(w, [b[1]]))
+    assert w.min_dist >= 600
+    assert sprayed_once_or_more(w, b) == [1] * 9, sprayed_once_or_more(w, b)
+    taken = b[0].fw.counters.taken_over + b[2].fw.counters.taken_over
+    assert taken == 4                      # robot 1's four left, each taken once
+    assert b[0].fw.counters.taken_over and b[2].fw.counters.taken_over
+
+
+def test_no_takeover_without_a_majority():
+    # two of three robots dead: the one left cannot tell that from being cut
+    # off itself, so it takes nothing over (and keeps its own targets)
+    w, b = fleet()
+    run_until_first_spray(w, b[1])
+    w.reboot(b[1], after_ms=DEAD)
+    w.reboot(b[2], after_ms=DEAD)
+    assert w.run(1500, until=lambda w: living_home(w, [b[1], b[2]]))
+    assert b[0].fw.counters.taken_over == 0
+    assert b[0].fw.counters.sprayed == 2
+
+
+def test_a_cut_off_robot_that_comes_back_leaves_its_targets_to_the_others():
+    # robot 1's radio fails both ways for 40 s after its first spray: the
+    # others take its targets over; when it hears them again it gives what
+    # it has left to them and goes home. Every target sprayed.
+    w, b = fleet()
+    run_until_first_spray(w, b[1])
+    b[1].mute = b[1].deaf = True
+    w.run(40, until=lambda w: False)
+    b[1].mute = b[1].deaf = False
+    assert w.run(1500)
+    assert w.min_dist >= 600
+    assert min(sprayed_once_or_more(w, b)) >= 1
+    assert b[1].fw.counters.given_away >= 1
+    assert b[0].fw.counters.taken_over + b[2].fw.counters.taken_over == 4
+
+
+def test_takeover_off():
+    w, b = fleet(takeover_ms=0)
+    run_until_first_spray(w, b[1])
+    w.reboot(b[1], after_ms=DEAD)
+    assert w.run(1500, until=lambda w: living_home(w, [b[1]]))
+    assert b[0].fw.counters.taken_over == b[2].fw.counters.taken_over == 0
+
+
+def test_watching_the_fleet_allocates_nothing():
+    # with takeover on, every tick follows the peers' sprays and checks for
+    # silent robots: allocation-free (the takeover itself is a re-plan)
+    import alloc_check
+    w, b = fleet()
+    fw, rec = alloc_check.record_world(w, b[0], 700)
+    if not alloc_check.IS_MICROPYTHON:
+        return
+    fw, allocated, frames, locked_ok, same = alloc_check.measure_replay(
+        fw.cfg, rec, 300, 380, 20)
+    assert same, "replayed commands differ from the recorded ones"
+    assert fw.counters.frames_rx > 1000 and fw.counters.replans == 0
+    assert sum(1 for m in range(len(fw.mrow)) if fw.seen[m >> 3] & (1 << (m & 7))) >= 3
+    assert allocated == 0, "tick allocated %d bytes" % allocated
+    assert frames == 0, "tick allocated %d bytes of frames" % frames
+    assert locked_ok, "MemoryError under heap_lock"
