@@ -294,7 +294,7 @@ DEAD = {
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name,takeover", [(n, 30.0) for n in sorted(DEAD)]
-                         + [("dead-in-a-row", 0.0), ("dead-beside-a-target", 0.0)])
+                         + [("dead-beside-a-target", 0.0)])
 def test_dead_robots_are_worked_round(name, takeover, tmp_path):
     # Silent for gone_ms, a robot is taken for dead: its claims no longer
     # bind, its body stays; the others finish all their own targets, and

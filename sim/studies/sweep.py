@@ -445,7 +445,8 @@ def _col(by, m, t, seeds, key):
 
 
 def report(rows, out_dir, meta=None):
-    """Write out_dir/report.md, makespan.png and saved.png from the rows."""
+    """Write out_dir/report.md, makespan.png and (with `single` in the rows)
+    saved.png from the rows."""
     out = pathlib.Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     meta = dict(meta or {})
@@ -628,17 +629,18 @@ def _plots(by, methods, multi, tcounts, seeds, out, meta, robots):
             ax.errorbar([x + off for x in xs], ys, yerr=err, marker="o", capsize=3, label=m)
     _finish(plt, fig, ax, "makespan (s), mean with min–max", tcounts, title, out / "makespan.png")
 
+    if "single" not in methods or not multi:
+        return                          # (nothing to draw against one robot)
     fig, ax = plt.subplots(figsize=(7, 4.5))
     lo, hi = PAPER["saved_vs_single"]
     ax.axhspan(lo, hi, color="grey", alpha=0.15, label="paper: 4 robots, %.1f–%.1f %%" % (lo, hi))
-    if "single" in methods:
-        for k, m in enumerate(multi):
-            xs, ys, err = series(lambda t: _paired(
-                by, "single", m, t, seeds,
-                lambda a, b: (a["makespan_s"] - b["makespan_s"]) / a["makespan_s"] * 100.0))
-            if xs:
-                off = (k - (len(multi) - 1) / 2) * spread
-                ax.errorbar([x + off for x in xs], ys, yerr=err, marker="o", capsize=3, label=m)
+    for k, m in enumerate(multi):
+        xs, ys, err = series(lambda t: _paired(
+            by, "single", m, t, seeds,
+            lambda a, b: (a["makespan_s"] - b["makespan_s"]) / a["makespan_s"] * 100.0))
+        if xs:
+            off = (k - (len(multi) - 1) / 2) * spread
+            ax.errorbar([x + off for x in xs], ys, yerr=err, marker="o", capsize=3, label=m)
     _finish(plt, fig, ax, "time saved vs single robot (%), mean with min–max", tcounts, title,
             out / "saved.png")
 
