@@ -201,8 +201,8 @@ class Counters:
              # targets given up: a dead body stands where they are sprayed from
              "given_up",
              # takeover (firmware/takeover.py): targets of silent robots that
-             # came to me; mine given to the others on coming back
-             "taken_over", "given_away")
+             # came to me
+             "taken_over")
 
     def __init__(self):
         for name in self.NAMES:
@@ -379,9 +379,6 @@ class Firmware:
         self.spr_robot = [takeover.NOBODY] * c.max_peers   # per peer slot: whose spray
         self.spr_m = [-1] * c.max_peers                     # ... at which mission target
         self.taken = bytearray(32)      # robots taken over (a bit per id)
-        self.cut = False                # cut off from a majority (takeover rule 2)
-        self.cut_since = self.cut_g = 0
-        self.give = False               # rule 2 is due
         self.home_wait = False          # gone home to wait for my last row
         self.due = -1                   # a robot to take over (rule 1)
 
@@ -480,7 +477,7 @@ class Firmware:
         return self.rec[_NVS_HEAD + (i >> 3)] & (1 << (i & 7))
 
     def _mine(self, i):
-        # my target i is still mine to spray (not sprayed, not given away)
+        # my target i is still mine to spray (not sprayed, mine in my view)
         m = self.own_m[i]
         return not self._sprayed(i) and (m < 0 or self.resp[m] == self.cfg.robot)
 
@@ -864,7 +861,7 @@ class Firmware:
 
     def _control(self):
         self.vx = self.vy = self.spray = 0
-        if (self.due >= 0 or self.give) and not self.listening and self._in_siding():
+        if self.due >= 0 and not self.listening and self._in_siding():
             self._new_work()
         if self.state == DONE and not (self.blockers and self._revive()):
             return
@@ -1258,18 +1255,11 @@ class Firmware:
 
     def _new_work(self):
         # Takeover (firmware/takeover.py): targets of a silent robot came to
-        # me (rule 1), or mine went to the others (rule 2): the plan for
-        # what I have now, from where I am, my current row finished first.
-        n = 0
-        if self.give:
-            self.give = False
-            n = takeover.give_away(self)
-            self.counters.given_away += n
-        if self.due >= 0:
-            k = takeover.take(self, self.due)
-            self.due = -1
-            self.counters.taken_over += k
-            n += k
+        # me: the plan for what I have now, from where I am, my current row
+        # finished first.
+        n = takeover.take(self, self.due)
+        self.due = -1
+        self.counters.taken_over += n
         if not n:
             return
         self.counters.replans += 1

@@ -22,19 +22,19 @@ Rules, each computed alike by every robot from what it heard:
    counts, one block per robot in id order. Each robot adds its block to
    its plan; the split is recorded in `resp`, so a robot that dies later
    passes on what it took in the same way.
-2. Coming back: a robot cut off from a majority for `takeover_ms`, with
-   every other robot silent within range (so it was a partition, not a
-   range or a death), knows on hearing them again that they took its
-   targets: it keeps only what it is spraying and goes home.
+2. Coming back: a robot that was silent (cut off) and is heard again
+   keeps its own targets. It cannot know whether the others took them:
+   each robot of a partition alone may have been cut off too, with no
+   majority anywhere (a fleet-wide receive outage), and giving targets
+   away on a guess could leave them unsprayed.
 
 What a robot takes it does not give back when the silent robot returns:
-the one that returns resumes only what nobody took (rule 2), and a target
-both spray is sprayed twice, the safe failure (never skipped). Safety is
+a target both spray is sprayed twice, the safe failure (never skipped). Safety is
 untouched: taken targets are ordinary targets of the plan, and a silent
 robot's body and last claims stay where they were (firmware/claims.py).
 
-check() and watch() run on the tick and allocate nothing; take() and
-give_away() re-plan (they may allocate).
+check() and watch() run on the tick and allocate nothing; take()
+re-plans (it may allocate).
 """
 from firmware.itinerary import SPRAYING, DONE
 
@@ -84,21 +84,10 @@ def seen(fw, m):
 
 
 def check(fw):
-    """Per tick: rules 1 and 2. Returns True when the plan must change."""
+    """Per tick: rule 1. Returns True when the plan must change."""
     if not fw.cfg.takeover_ms:
         return False
     g = _group(fw)
-    if 2 * g < fw.fleet_n and g + _silent_in_range(fw) == fw.fleet_n:
-        if not fw.cut:
-            fw.cut = True
-            fw.cut_since = fw.now
-            fw.cut_g = g
-        return False
-    if fw.cut:
-        fw.cut = False
-        if g > fw.cut_g and _age(fw.now, fw.cut_since) >= fw.cfg.takeover_ms:
-            fw.give = True      # rule 2 (applied by the firmware at a safe point)
-            return True
     if not _majority(fw, g):
         return False
     for i in range(fw.peers.n):
@@ -106,11 +95,6 @@ def check(fw):
             fw.due = fw.peers.its[i].robot
             return True
     return False
-
-
-def _age(now, then):
-    d = (now - then) & 0x3FFFFFFF
-    return d - 0x40000000 if d >= 0x20000000 else d
 
 
 def _alive(fw, i):
@@ -124,14 +108,6 @@ def _group(fw):
         if _alive(fw, i):
             g += 1
     return g
-
-
-def _silent_in_range(fw):
-    n = 0
-    for i in range(fw.peers.n):
-        if not _alive(fw, i) and not fw.peers.away(i, fw.now):
-            n += 1
-    return n
 
 
 def _majority(fw, g):
@@ -185,14 +161,3 @@ def _row_start(fw, left, k):
     while k > 0 and fw.mrow[left[k - 1]] == fw.mrow[left[k]]:
         k -= 1
     return k
-
-
-def give_away(fw):
-    """Rule 2: my own targets not sprayed belong to the others now.
-    -> how many."""
-    n = 0
-    for m in range(len(fw.mrow)):
-        if fw.resp[m] == fw.cfg.robot and not seen(fw, m):
-            fw.resp[m] = NOBODY
-            n += 1
-    return n

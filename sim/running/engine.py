@@ -369,9 +369,8 @@ class Run:
                 "frames_tx": c["frames_tx"], "frames_rx": c["frames_rx"],
                 "frames_rejected": c["frames_rejected"], "nmea_rejected": c["nmea_rejected"],
                 "given_up": c["given_up"],
-                # targets of silent robots it took over; its own it gave to
-                # the others on coming back (firmware/takeover.py)
-                "taken_over": c["taken_over"], "given_away": c["given_away"],
+                # targets of silent robots it took over (firmware/takeover.py)
+                "taken_over": c["taken_over"],
                 "unresponsive": i in self.unresponsive,
                 "watchdog_stops": self.watchdog_stops[j],
             })

@@ -85,10 +85,11 @@ def test_no_takeover_without_a_majority():
     assert b[0].fw.counters.sprayed == 2
 
 
-def test_a_cut_off_robot_that_comes_back_leaves_its_targets_to_the_others():
+def test_a_cut_off_robot_that_comes_back_keeps_its_targets():
     # robot 1's radio fails both ways for 40 s after its first spray: the
-    # others take its targets over; when it hears them again it gives what
-    # it has left to them and goes home. Every target sprayed.
+    # others take its targets over; when it is heard again it keeps its
+    # own (it cannot know that they took them): some are sprayed twice,
+    # none is left.
     w, b = fleet()
     run_until_first_spray(w, b[1])
     b[1].mute = b[1].deaf = True
@@ -97,7 +98,7 @@ def test_a_cut_off_robot_that_comes_back_leaves_its_targets_to_the_others():
     assert w.run(1500)
     assert w.min_dist >= 600
     assert min(sprayed_once_or_more(w, b)) >= 1
-    assert b[1].fw.counters.given_away >= 1
+    assert b[1].fw.counters.sprayed == len(PLAN[1])
     assert b[0].fw.counters.taken_over + b[2].fw.counters.taken_over == 4
 
 
@@ -125,3 +126,19 @@ def test_watching_the_fleet_allocates_nothing():
     assert allocated == 0, "tick allocated %d bytes" % allocated
     assert frames == 0, "tick allocated %d bytes of frames" % frames
     assert locked_ok, "MemoryError under heap_lock"
+
+
+def test_a_fleet_wide_receive_outage_leaves_no_target():
+    # every robot deaf for 40 s (chaos seed 20 of 2026-12-18: a receive
+    # outage and a router restart): each is alone, nobody is a majority,
+    # nobody takes over, and nobody gives its targets up
+    w, b = fleet()
+    run_until_first_spray(w, b[1])
+    for r in b:
+        b[r].deaf = True
+    w.run(40, until=lambda w: False)
+    for r in b:
+        b[r].deaf = False
+    assert w.run(1500)
+    assert sprayed_once_or_more(w, b) == [1] * 9
+    assert sum(b[r].fw.counters.taken_over for r in b) == 0
