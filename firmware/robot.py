@@ -374,8 +374,6 @@ class Firmware:
                     and m not in self.own_m):
                 m += 1
             self.own_m.append(m if m < len(self.mission) else -1)
-        self.fleet_n = c.fleet
-        self.fleet_low = 0
         self.spr_robot = [takeover.NOBODY] * c.max_peers   # per peer slot: whose spray
         self.spr_m = [-1] * c.max_peers                     # ... at which mission target
         self.taken = bytearray(32)      # robots taken over (a bit per id)

@@ -84,17 +84,16 @@ def seen(fw, m):
 
 
 def check(fw):
-    """Per tick: rule 1. Returns True when the plan must change."""
+    """Per tick: rule 1; sets fw.due to a robot to take over. (The silent
+    peer is looked for first: most ticks there is none, and the count of
+    the group is not needed.)"""
     if not fw.cfg.takeover_ms:
-        return False
-    g = _group(fw)
-    if not _majority(fw, g):
-        return False
+        return
     for i in range(fw.peers.n):
         if _due(fw, i):
-            fw.due = fw.peers.its[i].robot
-            return True
-    return False
+            if _majority(fw, _group(fw)):
+                fw.due = fw.peers.its[i].robot
+            return
 
 
 def _alive(fw, i):
@@ -111,15 +110,15 @@ def _group(fw):
 
 
 def _majority(fw, g):
-    if 2 * g > fw.fleet_n:
+    if 2 * g > fw.cfg.fleet:
         return True
-    if 2 * g < fw.fleet_n:
+    if 2 * g < fw.cfg.fleet:
         return False
     low = fw.cfg.robot
     for i in range(fw.peers.n):
         if _alive(fw, i) and fw.peers.its[i].robot < low:
             low = fw.peers.its[i].robot
-    return low == fw.fleet_low
+    return low == 0                 # (robot 0 is in my half)
 
 
 def _due(fw, i):
