@@ -429,6 +429,7 @@ def detour_level(fw):
         lvl = _detour_need(fw, i)
         if lvl > need:
             need = lvl
+            fw.detour_peer = fw.peers.its[i].robot
     return need
 
 

@@ -202,14 +202,19 @@ class Counters:
              "given_up",
              # takeover (firmware/takeover.py): targets of silent robots that
              # came to me
-             "taken_over")
+             "taken_over",
+             # not a count: the robot the last avoidance decision was about
+             # (-1: none or many), so the sim's event can name it
+             "peer")
 
     def __init__(self):
         for name in self.NAMES:
             setattr(self, name, 0)
+        self.peer = -1
 
-    def count_stop(self, code):
+    def count_stop(self, code, peer):
         # one event per stop, by the avoid code that caused it
+        self.peer = peer
         if code == avoid.C1A or code == avoid.C1B:
             self.wait_1 += 1
         elif code == avoid.C2:
@@ -314,6 +319,7 @@ class Firmware:
         self.dgoal = 0              # mm to the goal I am aiming at
         self.ps = self.pt = 0       # the peer point avoid.py tests
         self.conflict_peer = -1
+        self.detour_peer = -1       # the peer the last detour level was for
         self.want_row = self.want_dir = 0     # the row type 1 is checked for
         self._vs = self._vt = 0
         self.block_i = 0            # peer slot that blocks the way ahead
@@ -1097,6 +1103,7 @@ class Firmware:
         self._claim()
 
     def _count_defer(self, code):
+        self.counters.peer = self.conflict_peer
         if code == avoid.C1A:
             self.counters.defer_1a += 1
         else:
@@ -1136,10 +1143,7 @@ class Firmware:
             self.want_dir = self.wd[self.wi]
             code = avoid.row_conflict(self)
             if code and self._k_of(self.row) < len(self.paths) - 1:
-                if code == avoid.C1A:
-                    self.counters.defer_1a += 1
-                else:
-                    self.counters.defer_1b += 1
+                self._count_defer(code)
                 self._defer(self.row)
                 self._goal()
                 self._claim()
@@ -1352,6 +1356,7 @@ class Firmware:
         if not self.backing:
             self.backing = True
             self.counters.back_off += 1
+            self.counters.peer = self.conflict_peer
         self.path_s = self.s + ((us * self.cfg.safe_distance) >> 10)
         self.path_t = self.t + ((ut * self.cfg.safe_distance) >> 10)
         v = self.cfg.speed >> 1
@@ -1388,6 +1393,7 @@ class Firmware:
             need = self.max_level
         if need > self.level:
             self.counters.detour_4 += 1
+            self.counters.peer = self.detour_peer
             self._shift(need)
         elif need < self.level:
             self._shift(need)
@@ -1443,7 +1449,7 @@ class Firmware:
     def _stopped(self):
         code = self.stop_code_next
         if code != self.stop_code:
-            self.counters.count_stop(code)
+            self.counters.count_stop(code, self.conflict_peer)
             self.stop_code = code
         self.state = WAITING
         if not self.backing:

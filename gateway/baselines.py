@@ -114,6 +114,7 @@ class VelocityObstacleFirmware(Firmware):
         deviating = bool(np.linalg.norm(v - pref) > 0.05)
         if deviating and not self.adjusting:
             self.counters.vo_adjust += 1
+            self.counters.peer = -1       # (every peer shapes the velocity)
         self.adjusting = deviating
         self.me_v = v
         self._vs = int(round(v[0] * 1000))

@@ -19,6 +19,7 @@ def _parser():
     d = sub.add_parser("demo", help="the paper scenario: 4 robot processes over Zenoh, lockstep")
     d.add_argument("--out", default=DEMO_OUT, help="output folder (default %(default)s)")
     d.add_argument("--transport", choices=("zenoh", "inproc"), default="zenoh")
+    d.add_argument("--no-record", action="store_true", help="no run.mcap")
 
     r = sub.add_parser("run", help="one run of a scenario")
     r.add_argument("scenario", help="scenario TOML file, or a built-in name: paper, rotated, headon, large")
@@ -56,6 +57,8 @@ def _parser():
     r.add_argument("--ready-timeout", type=float, default=30.0,
                    help="seconds to wait for all robots to come up")
     r.add_argument("--quiet", action="store_true", help="no progress line, no table")
+    r.add_argument("--no-record", action="store_true",
+                   help="no run.mcap (the Foxglove recording of the run)")
     r.add_argument("--micropython", metavar="IDS",
                    help="run these robots (e.g. 1,3, or all) as the unix-port MicroPython "
                         "behind a serial link on a pseudo-terminal, as a board would run")
@@ -95,6 +98,16 @@ def _parser():
                    help="seconds of sim time before a run is stopped (overrides [timing] max_time)")
     c.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
     c.add_argument("--out", default="chaos", help="output folder (default %(default)s)")
+
+    y = sub.add_parser("replay", help="a finished run as one self-contained HTML page "
+                                       "(time slider, trails, decisions), or an animated GIF")
+    y.add_argument("run_dir", metavar="RUN_DIR", help="the run's output folder")
+    y.add_argument("--out", help="HTML file to write (default RUN_DIR/replay.html)")
+    y.add_argument("--gif", metavar="FILE", help="also write an animated GIF of the run")
+    y.add_argument("--fps", type=int, default=10, help="GIF frames per second (default 10)")
+    y.add_argument("--gif-seconds", type=float, default=20.0, metavar="S",
+                   help="length of the GIF in seconds (default 20)")
+    y.add_argument("--open", action="store_true", help="open the page in a web browser")
 
     n = sub.add_parser("bench", help="firmware tick time (CPython, MicroPython), lockstep "
                                       "ticks/s (zenoh vs inproc), realtime fleet deadlines "
@@ -198,6 +211,7 @@ def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock=
     from sim.running.outputs import OutputError, prepare
     from sim.scenario import ScenarioError, load
     from sim.running.transport import RunError
+    from sim.replay.views import ReplayError, views
     from gateway.board_image import ImageError
     if method not in METHODS:
         return _fail("unknown method %r (choose from %s)" % (method, ", ".join(METHODS)))
@@ -217,8 +231,10 @@ def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock=
                       external=external, tick_timeout_s=tick_timeout,
                       ready_timeout_s=ready_timeout, run_id=run_id,
                       zenoh_config=zenoh_config, micropython=_ids(micropython),
-                      image=image, progress=None if quiet else report.progress)
-    except (ScenarioError, RunError, OutputError, ImageError) as e:
+                      image=image, progress=None if quiet else report.progress,
+                      record=not getattr(a, "no_record", False))
+        made = views(out)
+    except (ScenarioError, RunError, OutputError, ImageError, ReplayError) as e:
         return _fail(e)
     except KeyboardInterrupt:
         sys.stderr.write("\nridgelink: interrupted; robot processes stopped\n")
@@ -228,6 +244,7 @@ def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock=
         report.clear_progress()
         print(report.table(summary))
         print("outputs in %s" % os.path.abspath(out))
+        print("replay: %s" % os.path.abspath(made["replay"]))
     else:
         print(one_line(v))
     return 0 if passed(v) else 1
@@ -325,7 +342,9 @@ def _chaos(a):
     for r in bad:
         what = "unsafe" if not r["safe"] else "not live" if not r["live"] else "instrument fault"
         print("run %d FAILED (%s, %s): %s" % (r["run"], what, r["violations"], r["folder"]))
-        print("  replay: %s" % r["command"])
+        if r.get("replay"):
+            print("  replay page: %s" % os.path.abspath(r["replay"]))
+        print("  repeat: %s" % r["command"])
     print("%d runs: %d unsafe, %d not live; chaos.csv and report.md in %s" % (
         len(rows), sum(1 for r in rows if not r["safe"]), sum(1 for r in rows if not r["live"]),
         os.path.abspath(a.out)))
@@ -351,6 +370,20 @@ def _bench(a):
     return 0
 
 
+def _replay(a):
+    from sim.replay.views import ReplayError, replay
+    try:
+        for p in replay(a.run_dir, out=a.out, gif=a.gif, fps=a.fps, gif_s=a.gif_seconds,
+                        open_page=a.open):
+            print("wrote %s" % os.path.abspath(p))
+    except ReplayError as e:
+        return _fail(e)
+    except KeyboardInterrupt:
+        sys.stderr.write("\nridgelink: interrupted\n")
+        return 130
+    return 0
+
+
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -370,6 +403,8 @@ def main(argv=None):
         return _sweep(a)
     if a.command == "bench":
         return _bench(a)
+    if a.command == "replay":
+        return _replay(a)
     if a.command == "chaos":
         return _chaos(a)
     if a.command == "demo":

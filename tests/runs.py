@@ -8,13 +8,20 @@ import sys
 from mpy import ROOT
 
 
-def ridgelink(*args, timeout=300):
+def ridgelink(*args, timeout=300, record=False):
     """Run the `ridgelink` command as a user would (module form, this venv).
+
+    `ridgelink run` gets --no-record unless record=True: run.mcap costs a
+    second or two per run and only tests/test_replay.py and the demo's test
+    look at it.
 
     A command still running at the timeout is asked where it is stuck (SIGUSR1:
     the CLI's faulthandler prints every thread's stack) before it is killed,
     and the failure shows that."""
-    p = subprocess.Popen([sys.executable, "-m", "sim.cli"] + [str(a) for a in args],
+    args = [str(a) for a in args]
+    if args[:1] == ["run"] and not record and "--no-record" not in args:
+        args.append("--no-record")
+    p = subprocess.Popen([sys.executable, "-m", "sim.cli"] + args,
                          cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         out, err = p.communicate(timeout=timeout)

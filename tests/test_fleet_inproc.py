@@ -23,7 +23,7 @@ def one(case):
     name, robots, targets, seed = case
     sc = load(name, robots=robots, targets=targets, seed=seed)
     with tempfile.TemporaryDirectory() as out:
-        s = run(sc, "itinerary", out, transport="inproc")
+        s = run(sc, "itinerary", out, transport="inproc", picture=False)
     return case, {k: s[k] for k in ("collisions", "crop_damage", "complete", "targets_sprayed",
                                     "targets_total", "makespan_s", "min_distance_m")}
 

@@ -2,6 +2,7 @@
 verdict, the resolved scenario, output folders, scenario errors; and
 `ridgelink chaos` end to end with a failing run replayed from its command."""
 import csv
+import os
 import shlex
 
 import pytest
@@ -112,8 +113,11 @@ def test_chaos_end_to_end_and_replay(tmp_path):
     assert r.returncode == 1
     rows = list(csv.DictReader(open(out2 / "chaos.csv")))
     failed = [x for x in rows if x["safe"] == "false"]
-    assert failed and "replay: ridgelink run headon" in r.stdout
+    assert failed and "repeat: ridgelink run headon" in r.stdout
     x = failed[0]
+    # its replay page is written and the report links it
+    assert x["replay"] and os.path.isfile(x["replay"]) and "replay page: " in r.stdout
+    assert "(runs/run-%03d/replay.html)" % int(x["run"]) in (out2 / "report.md").read_text()
     argv = shlex.split(x["command"])
     assert argv[:2] == ["ridgelink", "run"]
     rr = ridgelink(*argv[1:])

@@ -64,7 +64,15 @@ def test_runs_csv_every_column_filled(small):
         for t in TARGETS:
             for s in (1, 2):
                 assert (out / "runs" / ("%s-t%d-s%d.json" % (m, t, s))).is_file()
-    assert not list(out.rglob("trajectory.csv"))     # run folders were temporary
+    # run folders are temporary, but those of runs that went wrong (method
+    # none collides) are kept with their replay pages, and the report links them
+    bad = {"%s-t%d-s%d" % (r["method"], r["targets"], r["seed"]) for r in rows
+           if not r["complete"] or r["collisions"] or r["crop_damage"]}
+    assert bad and {p.parent.name for p in out.rglob("trajectory.csv")} == bad
+    report = (out / "report.md").read_text()
+    for name in bad:
+        assert (out / "runs" / name / "replay.html").is_file()
+        assert "(runs/%s/replay.html)" % name in report
 
 
 def test_bounds_hold(small):

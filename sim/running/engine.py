@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from firmware.itinerary import DONE, NO_FIX
+from firmware.itinerary import DETOUR, DONE, NO_FIX, WAITING
 from firmware.robot import Counters
 from gateway.runner import AVOID_COUNTERS
 from sim.faults import checker
@@ -39,7 +39,7 @@ from sim.world.air import Air
 from sim.world.geometry import FieldGeometry
 from sim.world.gnss_inject import GnssInjector
 from sim.world.metrics import Metrics
-from sim.running.outputs import RunFiles
+from sim.running.outputs import STATES, RunFiles
 from sim.world.physics import Bodies
 
 # summary names of the decisions (conflict types of the paper, Section 2.2)
@@ -62,7 +62,7 @@ def percentiles(values):
 
 class Run:
     def __init__(self, scenario, configs, transport, out_dir, method, clock="lockstep",
-                 progress=None, picture=True):
+                 progress=None, picture=True, record=False):
         self.sc = scenario
         self.configs = configs
         self.ids = [c["robot"] for c in configs]
@@ -100,6 +100,12 @@ class Run:
         self.offline_now = set()
         self.files = RunFiles(out_dir)
         self.files.scenario(scenario)
+        self.recorder = None            # run.mcap (sim/replay/mcap_record.py)
+        if record:
+            from sim.replay.mcap_record import Recorder
+            self.recorder = Recorder(self.files.dir / "run.mcap", scenario, self.geo,
+                                     self.ids, self.garages, self.targets)
+        self.deciding = {}              # robot index -> its avoid event still open
         self.states = [0] * n
         self.counters = [[0] * len(Counters.NAMES) for _ in range(n)]   # as last reported
         self.counter_base = [[0] * len(Counters.NAMES) for _ in range(n)]  # of earlier boots
@@ -172,6 +178,8 @@ class Run:
                 self._decisions(j, t_ms, cmd[6])
                 for frame in tx:
                     self.air.transmit(k, i, frame, b.pos, receivers)
+                    if self.recorder:
+                        self.recorder.frame(t_ms, i, frame)
             v, spray = self._motors(t_ms)
             b.step(v)
             self.last_v = v
@@ -184,6 +192,9 @@ class Run:
                 self.history.append(ev)
             self.files.event(ev)
         self.files.trajectory(t_next, self.ids, b.pos, b.heading, self.states)
+        if self.recorder:
+            self.recorder.tick(t_next, b.pos, b.heading, self.states, self.metrics.sprayed)
+        self._decided(t_ms)
         self._stall(t_next, spray)
 
     def _motors(self, t_ms):
@@ -294,11 +305,27 @@ class Run:
         for name in AVOID_COUNTERS:
             c = _CIDX[name]
             if counters[c] > old[c]:
+                self._close_decision(j, t_ms)
                 x, y = self.bodies.pos[j]
-                self.files.event({"t_ms": t_ms, "type": "avoid", "robot": self.ids[j],
-                                  "decision": DECISIONS[name],
-                                  "x": round(float(x), 3), "y": round(float(y), 3)})
+                peer = counters[_CIDX["peer"]]
+                self.deciding[j] = {"t_ms": t_ms, "type": "avoid", "robot": self.ids[j],
+                                    "decision": DECISIONS[name],
+                                    "peer": peer if peer >= 0 else None,
+                                    "x": round(float(x), 3), "y": round(float(y), 3)}
         self.counters[j] = list(counters)
+
+    def _decided(self, t_ms):
+        """Close the decisions whose robot is no longer waiting or detouring
+        (a decision that did not stop the robot, a deferral, lasts 0 s)."""
+        for j in list(self.deciding):
+            if self.states[j] != WAITING and self.states[j] != DETOUR:
+                self._close_decision(j, t_ms)
+
+    def _close_decision(self, j, t_ms):
+        ev = self.deciding.pop(j, None)
+        if ev is not None:
+            ev["duration_s"] = round((t_ms - ev["t_ms"]) / 1000.0, 3)
+            self.files.event(ev)
 
     def _survivors_home_s(self):
         home = self.metrics.home_ms
@@ -334,17 +361,23 @@ class Run:
             if self.forwarding:
                 self.transport.forward = None
             t_end = self.tick * self.tick_ms
+            for j in list(self.deciding):
+                self._close_decision(j, t_end)
             for f in self.faults:
                 if f.started and not f.ended:
                     self._end_fault(f, t_end, "the run ended")
             wall = time.monotonic() - t0
             summary = self.summary(wall)
             self.files.summary(summary)
+            if self.recorder:
+                self.recorder.finish(self.files.sorted_events(), summary)
             if self.picture:
                 self._picture()
             return summary
         finally:
             self.files.close()
+            if self.recorder:
+                self.recorder.close()
 
     def summary(self, wall_s):
         m = self.metrics
@@ -375,7 +408,8 @@ class Run:
                 "watchdog_stops": self.watchdog_stops[j],
             })
         unsprayed = [{"target": t, "owner": self.owners[t],
-                      "x": float(self.targets[t][0]), "y": float(self.targets[t][1])}
+                      "x": round(float(self.targets[t][0]), 3),
+                      "y": round(float(self.targets[t][1]), 3)}
                      for t in range(len(self.targets)) if not m.sprayed[t]]
         complete = (self.finished() and not self.unresponsive
                     and bool(m.sprayed.all()))
@@ -401,6 +435,8 @@ class Run:
                        "fault_dropped": self.air.dropped, "duplicated": self.air.duplicated,
                        "corrupted": int(sum(self.air.corrupted_to))},
             "wall_s": round(wall_s, 3),
+            # trajectory.csv's state codes
+            "states": {str(k): name for k, name in enumerate(STATES)},
         }
         if self.faults:
             out["faults"] = [f.report() for f in self.faults]
@@ -429,4 +465,5 @@ class Run:
         draw(str(self.files.dir / "field.png"), self.geo, self.targets, self.metrics.sprayed,
              paths, self.garages,
              title="%s, %s, %d robots, seed %d" % (self.sc.name, self.method,
-                                                   len(self.ids), self.sc.seed))
+                                                   len(self.ids), self.sc.seed),
+             events=self.files.sorted_events(), radius=self.sc.robots.radius)

@@ -177,9 +177,9 @@ def _joined(n):
 def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=None,
         external=False, tick_timeout_s=5.0, ready_timeout_s=30.0, progress=None,
         on_started=None, run_id=None, zenoh_config=None, picture=True, micropython=(),
-        image=None):
+        image=None, record=False):
     """One run; returns its summary dict. Writes the run files into out_dir
-    (field.png only with picture=True). micropython: ids of robots to run
+    (field.png only with picture=True, run.mcap only with record=True). micropython: ids of robots to run
     as the unix-port MicroPython behind a serial link (or "all"); image: how
     they run (gateway.board_image.Image: heap, .mpy files)."""
     os.makedirs(out_dir, exist_ok=True)
@@ -196,7 +196,8 @@ def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=N
             raise RunError("--transport inproc runs lockstep only")
         t = InprocTransport(configs, micropython, image)
         try:
-            return Run(scenario, configs, t, out_dir, method, clock, progress, picture).run()
+            return Run(scenario, configs, t, out_dir, method, clock, progress, picture,
+                       record).run()
         finally:
             t.close()
     if external and kinds & set(OWN_PROCESSES):
@@ -258,7 +259,7 @@ def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=N
             on_started(run_id, listen, procs)
         zt.wait_ready(ready_timeout_s, procs.all_running if procs else (lambda: True),
                       joined=_joined(len(ids)) if external else None)
-        r = Run(scenario, configs, zt, out_dir, method, clock, progress, picture)
+        r = Run(scenario, configs, zt, out_dir, method, clock, progress, picture, record)
         summary = r.run()
         summary["run_id"] = run_id
         return summary

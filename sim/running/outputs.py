@@ -7,8 +7,12 @@ import pathlib
 
 # what a run leaves in its folder: removed before a new run re-uses it
 RUN_FILES = ("summary.json", "trajectory.csv", "events.jsonl", "scenario.toml", "field.png",
-             "replay.html", "run.mcap", "timeline.png", "router.log")
+             "replay.html", "run.mcap", "foxglove-layout.json", "timeline.png", "router.log")
 RUN_GLOBS = ("robot-*.log", "robot-*.nvs")
+
+# the firmware's state codes (firmware/itinerary.py; trajectory.csv "state")
+STATES = ("garage", "to_row", "in_row", "spraying", "waiting", "detour", "homing", "done",
+          "no_fix")
 
 
 class OutputError(Exception):
@@ -40,6 +44,9 @@ class RunFiles:
         self.traj = open(self.dir / "trajectory.csv", "w", newline="")
         self.traj.write("t_ms,robot,x_mm,y_mm,heading_mdeg,state\n")
         self.events = open(self.dir / "events.jsonl", "w")
+        # held until the run ends: a decision's event is complete (its
+        # duration known) only after it started, and the file stays in time order
+        self._events = []
 
     def trajectory(self, t_ms, ids, pos, heading, states):
         w = self.traj.write
@@ -49,7 +56,10 @@ class RunFiles:
                                        int(round(pos[k][1] * 1000)), h, states[k]))
 
     def event(self, ev):
-        self.events.write(json.dumps(ev, sort_keys=True) + "\n")
+        self._events.append(ev)
+
+    def sorted_events(self):
+        return sorted(self._events, key=lambda ev: ev["t_ms"])
 
     def scenario(self, sc):
         """The resolved scenario: every value the run used, so that
@@ -64,4 +74,7 @@ class RunFiles:
 
     def close(self):
         self.traj.close()
-        self.events.close()
+        if not self.events.closed:
+            for ev in self.sorted_events():
+                self.events.write(json.dumps(ev, sort_keys=True) + "\n")
+            self.events.close()

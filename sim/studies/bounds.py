@@ -45,7 +45,7 @@ def solo_time(sc, i):
     that solo run does not finish within the scenario's max_time."""
     from sim.running.launcher import run
     with tempfile.TemporaryDirectory(prefix="ridgelink-solo-") as d:
-        s = run(solo_scenario(sc, i), "none", d, transport="inproc")
+        s = run(solo_scenario(sc, i), "none", d, transport="inproc", picture=False)
     return None if s["makespan_s"] is None else float(s["makespan_s"])
 
 

@@ -227,7 +227,7 @@ def _task(spec):
         folder = os.path.join(tmp, "run")
         error = None
         try:
-            s = run(sc, spec["method"], folder, transport=spec["transport"], picture=True)
+            s = run(sc, spec["method"], folder, transport=spec["transport"], picture=False)
         except Exception as e:          # a run that could not run is a failure, named
             s, error = None, "%s: %s" % (type(e).__name__, " ".join(str(e).split()))
         ok = s is not None and passed(s["verdict"])
@@ -237,9 +237,20 @@ def _task(spec):
             shutil.rmtree(kept, ignore_errors=True)
             if os.path.isdir(folder):
                 shutil.copytree(folder, kept)
+                _views(kept)
             else:
                 os.makedirs(kept, exist_ok=True)
         return _row(spec, base, s, error, kept)
+
+
+def _views(kept):
+    """A failing run's pictures and replay page (none when it did not get
+    far enough to leave a trajectory)."""
+    from sim.replay.views import ReplayError, views
+    try:
+        views(kept, field=True)
+    except ReplayError:
+        pass
 
 
 def _row(spec, base, s, error, kept):
@@ -256,6 +267,8 @@ def _row(spec, base, s, error, kept):
                    targets_total=s["targets_total"], makespan_s=s["makespan_s"],
                    violations=" ".join(sorted({x["type"] for x in v["violations"]})))
     row["folder"] = kept or ""
+    page = os.path.join(kept, "replay.html") if kept else ""
+    row["replay"] = page if page and os.path.isfile(page) else ""
     row["command"] = replay_command(
         spec, out=os.path.join(spec["out"], "replay", "run-%03d" % spec["run"])) if kept else ""
     return row
@@ -264,7 +277,7 @@ def _row(spec, base, s, error, kept):
 COLUMNS = ("run", "seed", "faults", "transport", "safe", "live", "passed", "collisions",
            "crop_damage",
            "targets_sprayed", "targets_total", "makespan_s", "baseline_makespan_s",
-           "violations", "folder", "command")
+           "violations", "folder", "replay", "command")
 
 
 def chaos(runs, seed, scenario=None, robots=None, targets=None, kinds=None, intensity="medium",
@@ -373,5 +386,9 @@ def report(rows, meta):
         lines += ["- run %d (seed %d): %s; %s" % (
             r["run"], r["seed"], "unsafe" if not r["safe"] else
             "not live" if not r["live"] else "instrument fault", r["violations"]),
-            "  `%s`" % r["command"]]
+            # (report.md sits in the chaos folder, the run in runs/ under it)
+            "  replay page: %s" % ("[runs/run-%03d/replay.html](runs/run-%03d/replay.html)"
+                                   % (r["run"], r["run"]) if r.get("replay")
+                                   else "none (no trajectory)"),
+            "  repeat: `%s`" % r["command"]]
     return "\n".join(lines) + "\n"

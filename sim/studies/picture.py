@@ -1,14 +1,21 @@
-"""A PNG picture of the field, the targets and the driven paths (matplotlib Agg, no window)."""
+"""A PNG picture of the field, the targets, the driven paths and what
+happened where (matplotlib Agg, no window)."""
 from __future__ import annotations
 
 import numpy as np
 
+from sim.replay.colours import robot_colour
 from sim.world.geometry import FieldGeometry
 
 
-def draw(path_png, geometry: FieldGeometry, targets, sprayed, paths, garages, title=""):
+def draw(path_png, geometry: FieldGeometry, targets, sprayed, paths, garages, title="",
+         events=(), radius=0.3):
+    """The field with each robot's driven path, where it ended (a disc of
+    its size), the targets sprayed or not, and from `events` the avoidance
+    decisions, collisions and crop damage where they happened."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from matplotlib.patches import Circle
 
     g = geometry
     targets = np.asarray(targets, dtype=np.float64).reshape(-1, 2)
@@ -45,7 +52,7 @@ def draw(path_png, geometry: FieldGeometry, targets, sprayed, paths, garages, ti
             ax.scatter(targets[~sp, 0], targets[~sp, 1], marker="x", s=50, color="red",
                        zorder=5, label="not sprayed")
     # driven paths
-    cmap = _colours(len(paths))
+    cmap = [robot_colour(k) for k in range(len(paths))]
     for i, p in enumerate(paths):
         p = np.asarray(p, dtype=np.float64).reshape(-1, 2)
         if p.shape[0] == 0:
@@ -56,6 +63,11 @@ def draw(path_png, geometry: FieldGeometry, targets, sprayed, paths, garages, ti
         ax.plot(p[:, 0], p[:, 1], color=cmap[i], lw=lw, alpha=0.9, zorder=3,
                 label=f"R{i}", solid_capstyle="butt")
         ax.plot(p[0, 0], p[0, 1], marker="o", ms=4, color=cmap[i], zorder=6)
+        end = Circle(tuple(p[-1]), radius, facecolor=cmap[i], edgecolor="k", lw=1.0, zorder=7)
+        ax.add_patch(end)
+        ax.annotate("R%d" % i, tuple(p[-1]), xytext=(0, radius * 0 + 9),
+                    textcoords="offset points", ha="center", fontsize=7, zorder=8)
+    _events(ax, events)
 
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
@@ -70,10 +82,17 @@ def draw(path_png, geometry: FieldGeometry, targets, sprayed, paths, garages, ti
     return path_png
 
 
-def _colours(n):
-    from matplotlib import colormaps
-    if n <= 10:
-        cm = colormaps["tab10"]
-        return [cm(i) for i in range(max(n, 1))]
-    cm = colormaps["turbo"]
-    return [cm(x) for x in np.linspace(0.05, 0.95, n)]
+# event marks: black and yellow, clear of the targets' red and green
+_MARKS = {"avoid": dict(marker="v", s=28, color="black", label="avoidance decision"),
+          "collision": dict(marker="X", s=160, color="gold", edgecolors="black",
+                            linewidths=1.2, label="collision"),
+          "crop_damage": dict(marker="P", s=110, color="black", edgecolors="gold",
+                              linewidths=0.8, label="crop damage")}
+
+
+def _events(ax, events):
+    for kind, style in _MARKS.items():
+        xy = np.array([(ev["x"], ev["y"]) for ev in events
+                       if ev.get("type") == kind and "x" in ev], dtype=float).reshape(-1, 2)
+        if xy.size:
+            ax.scatter(xy[:, 0], xy[:, 1], zorder=9, **style)

@@ -11,8 +11,11 @@ API::
 
 ``sweep`` writes ``out_dir/runs.csv``, ``out_dir/runs/<method>-t<targets>-s<seed>.json``
 (each run's summary.json), ``out_dir/sweep.json`` (the sweep's parameters) and
-then calls :func:`report`. Each run's trajectory, events and picture go to a
-temporary folder that is deleted.
+then calls :func:`report`. Each run's trajectory and events go to a
+temporary folder that is deleted, unless the run went wrong (incomplete, a
+collision or crop damage): then the folder is kept in
+``out_dir/runs/<method>-t<targets>-s<seed>/`` with field.png, timeline.png
+and replay.html.
 
 Besides the requested methods, every (targets, seed) gets one solo run per
 robot (the interference-free bound) and, if ``single`` is not among the
@@ -202,12 +205,30 @@ def _task(spec):
             return spec, solo_time(sc, spec["robot"])
         from sim.running.launcher import run
         with tempfile.TemporaryDirectory(prefix="ridgelink-sweep-") as d:
-            s = run(sc, spec["method"], d, transport="inproc")
+            s = run(sc, spec["method"], d, transport="inproc", picture=False)
+            if spec.get("out") and not (s["complete"] and s["collisions"] == 0
+                                        and s["crop_damage"] == 0):
+                _keep(d, pathlib.Path(spec["out"]) / "runs" / run_name(
+                    spec["method"], spec["targets"], spec["seed"]))
         return spec, _clean(s)
     except Exception as e:     # name the run; the pool re-raises in the parent
         what = ("solo robot %d" % spec["robot"]) if spec["kind"] == "solo" else spec["method"]
         raise RuntimeError("sweep: %s, %d targets, seed %d: %s: %s"
                            % (what, spec["targets"], spec["seed"], type(e).__name__, e)) from None
+
+
+def run_name(method, targets, seed):
+    return "%s-t%d-s%d" % (method, targets, seed)
+
+
+def _keep(folder, kept):
+    """A run that went wrong: its whole folder kept, with its pictures and
+    replay page (drawn only for these: most runs are deleted)."""
+    import shutil
+    from sim.replay.views import views
+    shutil.rmtree(kept, ignore_errors=True)
+    shutil.copytree(folder, kept)
+    views(kept, field=True)
 
 
 def _r(v, nd=4):
@@ -287,7 +308,7 @@ def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, m
     for t in targets:
         for s in seed_list:
             common = {"scenario": scenario_path, "robots": robots, "targets": t, "seed": s,
-                      "max_time": max_time, "assignment": assignment}
+                      "max_time": max_time, "assignment": assignment, "out": str(out)}
             for m in methods:
                 specs.append(dict(common, kind="run", method=m))
             if "single" not in methods:
@@ -328,7 +349,7 @@ def sweep(scenario_path=None, targets=(15, 25, 35, 45), seeds=10, seed_base=1, m
             b = bounds(sc, single, solo=solo)
             for m in methods:
                 summ = runs[(t, s, m)]
-                with open(out / "runs" / ("%s-t%d-s%d.json" % (m, t, s)), "w") as f:
+                with open(out / "runs" / (run_name(m, t, s) + ".json"), "w") as f:
                     json.dump(summ, f, indent=2, sort_keys=True)
                     f.write("\n")
                 if m == "single":     # one robot, all targets: both bounds are its own run
@@ -520,6 +541,7 @@ def report(rows, out_dir, meta=None):
     L.append("")
     L.append("![makespan vs targets](makespan.png)")
     L.append("")
+    _went_wrong(L, rows, out, meta)
     if "single" in methods and multi:
         L.append("![time saved vs single](saved.png)")
         L.append("")
@@ -527,6 +549,31 @@ def report(rows, out_dir, meta=None):
         f.write("\n".join(L))
     _plots(by, methods, multi, tcounts, seeds, out, meta, robots)
     return out / "report.md"
+
+
+def _went_wrong(L, rows, out, meta):
+    bad = [r for r in rows if not r["complete"] or r["collisions"] or r["crop_damage"]]
+    L.append("## Runs that went wrong")
+    L.append("")
+    if not bad:
+        L.append("None: every run complete, without collisions or crop damage.")
+    for r in bad:
+        name = run_name(r["method"], r["targets"], r["seed"])
+        what = ", ".join(w for w, c in (("incomplete", not r["complete"]),
+                                        ("%d collisions" % r["collisions"], r["collisions"]),
+                                        ("%d crop damage" % r["crop_damage"], r["crop_damage"]))
+                         if c)
+        page = "runs/%s/replay.html" % name
+        link = "[replay](%s)" % page if (out / page).is_file() else "(run folder not kept)"
+        L.append("- %s: %s, %s" % (name, what, link))
+    L.append("")
+    L.append("Every run of the sweep can be repeated with its replay page: `ridgelink run %s "
+             "--robots %s --method M --targets T --seed S%s --transport inproc --out DIR` writes "
+             "DIR/replay.html (`ridgelink replay DIR --gif FILE` for an animation)."
+             % (meta.get("scenario", "paper"), meta.get("robots", "N"),
+                " --assignment %s" % meta["assignment"]
+                if meta.get("assignment") not in (None, "random", "explicit") else ""))
+    L.append("")
 
 
 def _pct(a, b):

@@ -103,8 +103,8 @@ class Metrics:
                 mid = 0.5 * (pos[i] + pos[j])
                 self.collisions += 1
                 events.append({"t_ms": t_ms, "type": "collision", "robots": [i, j],
-                               "distance_m": float(pd[k]),
-                               "x": float(mid[0]), "y": float(mid[1])})
+                               "distance_m": round(float(pd[k]), 3),
+                               "x": round(float(mid[0]), 3), "y": round(float(mid[1]), 3)})
             self._contact[iu, ju] = overlap
 
         # -- crop damage ------------------------------------------------------
@@ -117,7 +117,8 @@ class Metrics:
             k = int(np.argmin(cd[i]))
             self.crop_damage += 1
             events.append({"t_ms": t_ms, "type": "crop_damage", "robot": i,
-                           "x": float(pos[i, 0]), "y": float(pos[i, 1]), "crop_row": k})
+                           "x": round(float(pos[i, 0]), 3), "y": round(float(pos[i, 1]), 3),
+                           "crop_row": k})
         self._in_crop = in_crop
 
         # -- spraying ---------------------------------------------------------
@@ -150,8 +151,8 @@ class Metrics:
                     self._spray_target[i] = -1
                     self._spray_count[i] = 0
                     events.append({"t_ms": t_ms, "type": "spray", "robot": i, "target": m,
-                                   "x": float(self.targets[m, 0]),
-                                   "y": float(self.targets[m, 1])})
+                                   "x": round(float(self.targets[m, 0]), 3),
+                                   "y": round(float(self.targets[m, 1]), 3)})
 
         # -- homecoming -------------------------------------------------------
         gd = np.hypot(*(pos - self.garages).T)
