@@ -72,6 +72,7 @@ class PeerTable:
         self.dropped = 0                             # frames of robots beyond `size`
         self.evicted = 0                             # far peers replaced by nearer ones
         self.old = 0                                 # duplicate / out-of-order frames
+        self.last = -1                               # slot of the last frame update stored
 
     def find(self, robot):
         for i in range(self.n):
@@ -84,22 +85,31 @@ class PeerTable:
         if it was old or had no slot. Set `ms`, `mt` (my position, field mm)
         first: a full table keeps the nearest robots."""
         i = self.find(it.robot)
-        if i < 0:
+        known = i >= 0
+        if not known:
             i = self._slot(it, plm)
             if i < 0:
                 return False
         elif not _newer(it.seq, self.its[i].seq) and not self._restarted(i, now):
             self.old += 1
             return False
-        self.its[i].copy_from(it)
+        self.last = i
+        p = self.its[i]
+        # (a robot standing still, or keeping its announced point, sends the
+        # same coordinates again: their field coordinates are kept)
+        moved = not known or it.x != p.x or it.y != p.y
+        aimed = not known or it.tx != p.tx or it.ty != p.ty
+        p.copy_from(it)
         self._echoed(i, it)
         self.heard[i] = now
         self.lag[i] = lag
-        self.s[i] = plm.s_of(it.x, it.y)
-        self.t[i] = plm.t_of(it.x, it.y)
+        if moved:
+            self.s[i] = plm.s_of(it.x, it.y)
+            self.t[i] = plm.t_of(it.x, it.y)
         self.far[i] = hypot(self.s[i] - self.ms, self.t[i] - self.mt)
-        self.ts[i] = plm.s_of(it.tx, it.ty)
-        self.tt[i] = plm.t_of(it.tx, it.ty)
+        if aimed:
+            self.ts[i] = plm.s_of(it.tx, it.ty)
+            self.tt[i] = plm.t_of(it.tx, it.ty)
         return True
 
     def body(self, rec, o, plm, heard):

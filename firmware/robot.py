@@ -839,7 +839,7 @@ class Firmware:
         if decode_into(self.rxbuf, n, self.rx) and self.rx.robot != self.cfg.robot:
             self.counters.frames_rx += 1
             if self.peers.update(self.rx, self.now, self.plm, self._lag()):
-                takeover.watch(self, self.peers.find(self.rx.robot))
+                takeover.watch(self, self.peers.last)
         else:
             self.counters.frames_rejected += 1
 

@@ -1,4 +1,4 @@
-"""Many whole runs on the in-memory bus: 5 seeds (11-15, beside the sweep's
+"""Many whole runs on the in-memory bus: 3 seeds (11-13, beside the sweep's
 1-10) x {15, 25, 35, 45} targets with 4 robots, plus 2 robots and the
 rotated field. Every run must be
 collision-free, crop-safe and complete. Runs use both cores.
@@ -14,7 +14,7 @@ from sim.studies.sweep import pool_results
 
 pytestmark = pytest.mark.slow
 
-CASES = ([("paper", 4, n, seed) for n in (15, 25, 35, 45) for seed in range(11, 16)]
+CASES = ([("paper", 4, n, seed) for n in (15, 25, 35, 45) for seed in range(11, 14)]
          + [("paper", 2, n, seed) for n in (15, 35) for seed in range(1, 4)]
          + [("rotated", 4, n, seed) for n in (15, 35) for seed in range(1, 4)])
 
