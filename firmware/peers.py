@@ -85,8 +85,7 @@ class PeerTable:
         if it was old or had no slot. Set `ms`, `mt` (my position, field mm)
         first: a full table keeps the nearest robots."""
         i = self.find(it.robot)
-        known = i >= 0
-        if not known:
+        if i < 0:
             i = self._slot(it, plm)
             if i < 0:
                 return False
@@ -94,22 +93,15 @@ class PeerTable:
             self.old += 1
             return False
         self.last = i
-        p = self.its[i]
-        # (a robot standing still, or keeping its announced point, sends the
-        # same coordinates again: their field coordinates are kept)
-        moved = not known or it.x != p.x or it.y != p.y
-        aimed = not known or it.tx != p.tx or it.ty != p.ty
-        p.copy_from(it)
+        self.its[i].copy_from(it)
         self._echoed(i, it)
         self.heard[i] = now
         self.lag[i] = lag
-        if moved:
-            self.s[i] = plm.s_of(it.x, it.y)
-            self.t[i] = plm.t_of(it.x, it.y)
+        self.s[i] = plm.s_of(it.x, it.y)
+        self.t[i] = plm.t_of(it.x, it.y)
         self.far[i] = hypot(self.s[i] - self.ms, self.t[i] - self.mt)
-        if aimed:
-            self.ts[i] = plm.s_of(it.tx, it.ty)
-            self.tt[i] = plm.t_of(it.tx, it.ty)
+        self.ts[i] = plm.s_of(it.tx, it.ty)
+        self.tt[i] = plm.t_of(it.tx, it.ty)
         return True
 
     def body(self, rec, o, plm, heard):

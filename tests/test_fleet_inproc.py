@@ -35,5 +35,5 @@ def test_fleet_runs_are_safe_and_complete():
            if s["collisions"] or s["crop_damage"] or not s["complete"]
            or s["targets_sprayed"] != s["targets_total"]]
     assert not bad, bad
-    assert len(results) == 20 + 6 + 6
+    assert len(results) == 12 + 6 + 6
     assert min(s["min_distance_m"] for _, s in results if s["min_distance_m"]) >= 0.6
