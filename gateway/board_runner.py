@@ -21,6 +21,7 @@ import time
 import tty
 
 from gateway import board_image, serial_link
+from firmware.boards.hil import LINE_MAX
 from gateway.serial_link import CMD, CONFIG, HELLO, TICK
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -166,7 +167,15 @@ class BoardRunner:
         hello = self._wait(lambda m: m[0] == HELLO, "a HELLO")
         if len(hello) < 3 or hello[1] != robot:
             raise BoardError("the board on the line is robot %r, not %d" % (hello[1:2], robot))
-        self.line.write(serial_link.frame([CONFIG, config]))
+        msg = serial_link.frame([CONFIG, config])
+        if len(msg) - 1 > LINE_MAX:
+            # the board would drop it as overlong and never start
+            raise BoardError(
+                "robot %d's configuration is %d bytes on the serial link, more than a board "
+                "takes (%d, LINE_MAX in firmware/boards/hil.py): the mission has %d targets; "
+                "use fewer, or build the board with a larger LINE_MAX"
+                % (robot, len(msg) - 1, LINE_MAX, len(config.get("mission") or ())))
+        self.line.write(msg)
 
     def _wait(self, want, what):
         deadline = time.monotonic() + self.timeout_s

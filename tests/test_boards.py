@@ -149,7 +149,10 @@ def test_board_errors_are_one_line(tmp_path):
            (("--micropython", "1", "--board-heap", "6x"), "--board-heap '6x'"),
            (("--mpy",), "go with --micropython"),
            # a board that runs out of memory says so at once, in one line
-           (("--micropython", "0", "--board-heap", "32K"), "MemoryError")]
+           (("--micropython", "0", "--board-heap", "32K"), "MemoryError"),
+           # a mission whose configuration the board's line buffer cannot take
+           (("--micropython", "1", "--targets", "700"),
+            "bytes on the serial link, more than a board takes (4096")]
     for extra, words in bad:
         r = ridgelink("run", "paper", "--transport", "inproc", "--out", tmp_path / "x", *extra)
         assert r.returncode == 2 and words in r.stderr and r.stderr.count("\n") == 1, r.stderr

@@ -57,13 +57,17 @@ class _PoolRadio(memory.Radio):
         self.np += 1
 
 
+# the longest message from the host, as it comes over the line (COBS):
+# a TICK with MAX_RX frames, the CONFIG of a mission of a few hundred
+# targets (the host refuses a longer one, gateway/board_runner.py)
+LINE_MAX = 4096
+
+
 class Board:
-    # size: the longest message from the host (a TICK with MAX_RX frames,
-    # the CONFIG of a mission of a few hundred targets); what the board
-    # sends is short (CMD_MAX)
+    # what the board sends is short (CMD_MAX)
     CMD_MAX = 512
 
-    def __init__(self, port, robot, size=4096):
+    def __init__(self, port, robot, size=LINE_MAX):
         self.port = port
         self.robot = robot
         self.d = link.Deframer(size)
