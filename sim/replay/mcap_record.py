@@ -93,7 +93,7 @@ class Recorder:
         self.summary = Channel("/summary", schema=_schema("ridgelink.Summary", {}),
                                message_encoding="json", context=c)
         self._it = Itinerary()
-        self._sprayed = None
+        self._sprayed = 0               # targets sprayed when /field was last sent
         self._scene(0, None)
         out = geo.outline()
         lo, hi = out.min(axis=0), out.max(axis=0)
@@ -162,9 +162,10 @@ class Recorder:
                                      color=Color(r=0, g=0, b=0, a=1), text="R%d" % i)]))
         self.robots.log(SceneUpdate(entities=ents), log_time=lt)
         n = int(sprayed.sum())
-        if self._sprayed is None or n != self._sprayed:
-            if self._sprayed is not None:
-                self._scene(t_ms, sprayed)
+        if n != self._sprayed:
+            # the whole field again, not only the targets: after a seek, the
+            # last /field message alone draws everything
+            self._scene(t_ms, sprayed)
             self._sprayed = n
 
     def frame(self, t_ms, robot, frame):

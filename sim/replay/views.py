@@ -6,7 +6,7 @@ import webbrowser
 
 from sim.replay.data import ReplayError, RunData
 
-__all__ = ["ReplayError", "views", "replay"]
+__all__ = ["ReplayError", "views", "replay", "keep", "went_wrong"]
 
 
 def views(run_dir, field=False):
@@ -23,6 +23,25 @@ def views(run_dir, field=False):
         return made
     except OSError as e:
         raise ReplayError("%s: %s" % (e.filename or d, e.strerror or e))
+
+
+def went_wrong(s):
+    """A run's summary (or a sweep row) says it went wrong: incomplete, a
+    collision or crop damage."""
+    return not s["complete"] or bool(s["collisions"]) or bool(s["crop_damage"])
+
+
+def keep(folder, dest):
+    """Copy a run's folder to dest (replacing it) with its pictures and
+    replay page; the page's path, or None when the run left no trajectory
+    to draw."""
+    import shutil
+    shutil.rmtree(dest, ignore_errors=True)
+    shutil.copytree(folder, dest)
+    try:
+        return views(dest, field=True)["replay"]
+    except ReplayError:
+        return None
 
 
 def field_png(run, path):

@@ -59,7 +59,10 @@ class RunFiles:
         self._events.append(ev)
 
     def sorted_events(self):
-        return sorted(self._events, key=lambda ev: ev["t_ms"])
+        """The events so far in time order (sorted in place: stable, and
+        cheap again for the next caller)."""
+        self._events.sort(key=lambda ev: ev["t_ms"])
+        return self._events
 
     def scenario(self, sc):
         """The resolved scenario: every value the run used, so that

@@ -39,6 +39,7 @@ import numpy as np
 
 from sim.faults.checker import passed
 from sim.faults.schedule import GNSS, PROCESS, RADIO, TRANSPORT, needs_zenoh
+from sim.replay.views import keep
 from sim.studies.sweep import pool_results
 
 INTENSITIES = ("low", "medium", "high", "extreme")
@@ -234,23 +235,12 @@ def _task(spec):
         kept = None
         if not ok:
             kept = os.path.join(spec["out"], "runs", "run-%03d" % spec["run"])
-            shutil.rmtree(kept, ignore_errors=True)
             if os.path.isdir(folder):
-                shutil.copytree(folder, kept)
-                _views(kept)
+                keep(folder, kept)
             else:
+                shutil.rmtree(kept, ignore_errors=True)
                 os.makedirs(kept, exist_ok=True)
         return _row(spec, base, s, error, kept)
-
-
-def _views(kept):
-    """A failing run's pictures and replay page (none when it did not get
-    far enough to leave a trajectory)."""
-    from sim.replay.views import ReplayError, views
-    try:
-        views(kept, field=True)
-    except ReplayError:
-        pass
 
 
 def _row(spec, base, s, error, kept):

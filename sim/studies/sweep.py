@@ -34,6 +34,8 @@ import sys
 import tempfile
 import time
 
+from sim.replay.views import keep, went_wrong
+
 __all__ = ["sweep", "report", "read_rows", "columns", "Progress", "PAPER"]
 
 # The paper's published figures (Xu et al. 2024, Sections 4.4-4.5). Only these
@@ -206,9 +208,10 @@ def _task(spec):
         from sim.running.launcher import run
         with tempfile.TemporaryDirectory(prefix="ridgelink-sweep-") as d:
             s = run(sc, spec["method"], d, transport="inproc", picture=False)
-            if spec.get("out") and not (s["complete"] and s["collisions"] == 0
-                                        and s["crop_damage"] == 0):
-                _keep(d, pathlib.Path(spec["out"]) / "runs" / run_name(
+            if spec.get("out") and went_wrong(s):
+                # kept with its pictures and replay page (drawn only for
+                # these: the other runs' folders are deleted)
+                keep(d, pathlib.Path(spec["out"]) / "runs" / run_name(
                     spec["method"], spec["targets"], spec["seed"]))
         return spec, _clean(s)
     except Exception as e:     # name the run; the pool re-raises in the parent
@@ -219,16 +222,6 @@ def _task(spec):
 
 def run_name(method, targets, seed):
     return "%s-t%d-s%d" % (method, targets, seed)
-
-
-def _keep(folder, kept):
-    """A run that went wrong: its whole folder kept, with its pictures and
-    replay page (drawn only for these: most runs are deleted)."""
-    import shutil
-    from sim.replay.views import views
-    shutil.rmtree(kept, ignore_errors=True)
-    shutil.copytree(folder, kept)
-    views(kept, field=True)
 
 
 def _r(v, nd=4):
@@ -552,7 +545,7 @@ def report(rows, out_dir, meta=None):
 
 
 def _went_wrong(L, rows, out, meta):
-    bad = [r for r in rows if not r["complete"] or r["collisions"] or r["crop_damage"]]
+    bad = [r for r in rows if went_wrong(r)]
     L.append("## Runs that went wrong")
     L.append("")
     if not bad:
