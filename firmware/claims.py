@@ -34,7 +34,7 @@ on the firmware object (as firmware/avoid.py does) and allocate nothing.
 """
 from firmware.avoid import outranks
 from firmware.itinerary import DONE
-from firmware.fixed import hypot
+from firmware.fixed import hypot, scale
 from firmware.plan import WP_ENTRY, WP_GARAGE, side_of, lane_s
 
 _MAX_CELL = 255
@@ -98,7 +98,10 @@ def _side_overlap(plm, a, b, sep, side):
 def way(fw, i):
     """The claim for the route from where I am through waypoint i onwards,
     up to the next row entry or the garage, into fw.me (sides, lo, hi,
-    ldir). Returns the row the way ends in (0: the garage)."""
+    ldir), and into fw.way_mm how far I drive until I am in my next siding
+    (past the gate of my row, or of my garage's spur), with its corners and
+    the margins for hold-ups on it (claims._first). Returns the row the way
+    ends in (0: the garage)."""
     side = side_of(fw.plm, fw.s)
     _w[4] = 1 << side
     _w[2 * side] = _w[2 * side + 1] = fw.t
@@ -106,24 +109,60 @@ def way(fw, i):
     _w[6] = 0
     _w[7] = fw.s
     _w[8] = fw.t
+    _w[9] = _w[10] = 0
+    # in a row I face its exit already; from the garage or the lane I may
+    # have to turn round first
+    _w[11] = 0 if in_row(fw) else 2
     n = len(fw.wk)
     while i < n:
         _take(fw, i)
         k = fw.wk[i]
         if k == WP_ENTRY:
-            _set(fw)
-            fw.way_mm = _w[6]
+            _end(fw, fw.gate + fw.first_mm)
             fw.me.into = 1
             fw.me.dside = side_of(fw.plm, fw.ws[i])
             return fw.wr[i]
         if k == WP_GARAGE:
+            _home_leg(fw, i)
             break
         i += 1
-    _set(fw)
-    fw.way_mm = _w[6]
+    _end(fw, fw.news_mm)      # (no row to enter, so no spray on the way)
     fw.me.into = 0
     fw.me.dside = side_of(fw.plm, fw.gs)
     return 0
+
+
+def _home_leg(fw, i):
+    # the way home counts only up to the garage spur's gate
+    _w[6] -= spur(fw, fw.ws[i])
+
+
+def _end(fw, margin):
+    # the claim from _w into fw.me, and the way with its corners and margin
+    # into fw.way_mm (apart from way: small frames stay off the heap on
+    # MicroPython)
+    _set(fw)
+    _w[6] += _w[11] * fw.turn_mm
+    fw.way_mm = _w[6] + margin
+
+
+def spur(fw, gs):
+    """How far a garage at s = gs lies beyond its spur's gate: the part of
+    the way home that is a corridor or more out from the lane, where lane
+    traffic passes a corridor apart (a siding, as a row beyond its gate).
+    0 for a garage nearer the lane than that."""
+    plm = fw.plm
+    side = side_of(plm, gs)
+    out = lane_s(plm, side, fw.cfg.lane_offset) - gs
+    if side:
+        out = -out
+    out -= fw.corridor
+    return out if out > 0 else 0
+
+
+def in_spur(fw):
+    """On the way into my garage, past its spur's gate."""
+    return fw.wk[fw.wi] == WP_GARAGE and spur(fw, fw.s) > 0
 
 
 def _take(fw, i):
@@ -142,10 +181,25 @@ def _take(fw, i):
 
 def _step(s, t):
     # the way goes on to (s, t): its length, the point reached, last t
-    _w[6] += hypot(s - _w[7], t - _w[8])
+    d = hypot(s - _w[7], t - _w[8])
+    if d > 0:
+        _w[6] += d
+        _corner(scale(16000, s - _w[7], d), scale(16000, t - _w[8], d))
     _w[7] = s
     _w[8] = t
     _w[5] = t
+
+
+def _corner(us, ut):
+    # a leg in direction (us, ut) (14-bit unit vector) after the last one:
+    # a quarter turn in place, or a half turn when it points back (as
+    # plan.route_ms counts them)
+    if _w[9] or _w[10]:
+        dot = (us * _w[9] + ut * _w[10]) >> 14
+        if dot < 15000:
+            _w[11] += 1 if dot > -15000 else 2
+    _w[9] = us
+    _w[10] = ut
 
 
 def _set(fw):
@@ -167,19 +221,101 @@ def _set(fw):
     m.hi = cell_lo(plm, _w[2]) if top else cell_hi(plm, _w[3])
 
 
-# way(): A's lo, hi, B's lo, hi (mm), sides, last t, the way's length (mm)
-# and the point it has reached
-_w = [0, 0, 0, 0, 0, 0, 0, 0, 0]
+# way(): A's lo, hi, B's lo, hi (mm), sides, last t, the way's length (mm),
+# the point it has reached, the last leg's direction, quarter turns
+_w = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
 
 
 def free(fw):
-    """No peer holds a claim overlapping mine, and no peer with right of
-    way has posted one. Silent peers count with their last claim."""
+    """1: no peer holds a claim overlapping mine, and no peer with right of
+    way has posted one (silent peers count with their last claim). 2: the
+    only such claims are held ones that lie ahead of me on the lane my way
+    ends on, far enough that I gain a row's pitch driving up to them:
+    granted, my claim yields to them (I stop short of their cells, `hold`).
+    0: neither."""
+    y = 1
     for i in range(fw.peers.n):
         if _contests(fw, i):
             fw.conflict_peer = fw.peers.its[i].robot
-            return False
-    return True
+            if not _yieldable(fw, i):
+                return 0
+            y = 2
+    return y
+
+
+def _yieldable(fw, i):
+    # A claim that yields itself cannot be yielded to: so no two robots
+    # stop for each other. A crossing yields only on its far side.
+    it = fw.peers.its[i]
+    if not it.held or it.yields or not _iv(fw.plm, it, fw.me.dside):
+        return False
+    if fw.me.sides == 3 and _side_overlap(fw.plm, fw.me, it, fw.corridor, 1 - fw.me.dside):
+        return False
+    return _gain(fw, _hold_t(fw, it)) >= fw.plm.spacing
+
+
+def _gain(fw, h):
+    # how far I get on my way before the hold point h
+    t0 = _corner_t(fw) if fw.me.sides == 3 else fw.t
+    return h - t0 if hold_dir(fw) == 0 else t0 - h
+
+
+def hold_dir(fw):
+    """My way along the lane it ends on (0 up, 1 down); a crossing comes
+    down from the corner beyond the last row, up from the one before the
+    first."""
+    return fw.me.ldir if fw.me.sides != 3 else 1 - fw.me.ldir
+
+
+def _hold_t(fw, it):
+    # the t on the lane my way ends on, short of the cells `it` claims
+    # there by a corridor and the safe distance (its robot at the end of
+    # its way does not see me within that: it is not held up by me)
+    _iv(fw.plm, it, fw.me.dside)
+    if hold_dir(fw) == 0:
+        return cell_t(fw.plm, _r[0]) - fw.hold_mm
+    return cell_t(fw.plm, _r[1]) + fw.hold_mm
+
+
+def hold(fw):
+    """My claim yields: is a held claim that does not yield itself still
+    overlapping it on that lane? Then fw.hold_t is the t I drive no
+    further than there."""
+    p = fw.peers
+    found = False
+    for i in range(p.n):
+        if _binds(fw, i):
+            h = _hold_t(fw, p.its[i])
+            if _behind(fw):
+                continue
+            if not found or (h < fw.hold_t if hold_dir(fw) == 0 else h > fw.hold_t):
+                fw.hold_t = h
+                fw.conflict_peer = p.its[i].robot
+                found = True
+    return found
+
+
+def _behind(fw):
+    # The cells _hold_t measured (in _r) reach back to where I am on that
+    # lane: a robot coming behind me, which follows me (its motion check
+    # keeps it there), not one I can stop short of. (A claim I yielded to
+    # lay ahead when granted, and only shrinks away from me.)
+    if side_of(fw.plm, fw.s) != fw.me.dside:
+        return False
+    if hold_dir(fw) == 0:
+        return cell_t(fw.plm, _r[0]) <= fw.t
+    return cell_t(fw.plm, _r[1]) >= fw.t
+
+
+def _binds(fw, i):
+    p = fw.peers
+    if p.away(i, fw.now) or p.gone(i, fw.now):
+        return False
+    it = p.its[i]
+    if it.state == DONE or not it.held or it.yields:
+        return False
+    return (_side_overlap(fw.plm, fw.me, it, fw.corridor, fw.me.dside)
+            and not _follow(fw, i))
 
 
 def heard(fw):
@@ -224,15 +360,18 @@ def _contests(fw, i):
 def _first(fw, i):
     # Am I through the cells I claim before peer i can be near them, even
     # driving straight there at full speed from where it may be by now?
-    # My way (fw.way_mm, then into my row past its gate), with a margin for
-    # hold-ups on it (a spray ahead of me at the row entry, and the news
+    # My way into my next siding with its turns (fw.way_mm), and a margin
+    # for hold-ups on it (a spray ahead of me at the row entry; the news
     # about me getting to the peer, twice the delay designed for).
-    d = _dist(fw, i, 0)
-    e = _dist(fw, i, 1)
-    if e < d:
-        d = e
-    d -= fw.corridor + fw.cfg.speed * fw.peers.info_age(i, fw.now) // 1000
-    return d > fw.way_mm + fw.gate + fw.first_mm
+    # (Tick functions here stay small: MicroPython puts a call frame of
+    # more than about 11 words of locals and stack on the heap.)
+    d = _least(_dist(fw, i, 0), _dist(fw, i, 1)) - fw.corridor - _drift(fw, i)
+    return d > fw.way_mm
+
+
+def _drift(fw, i):
+    # how far peer i may have driven since the frame I have of it
+    return fw.cfg.speed * fw.peers.info_age(i, fw.now) // 1000
 
 
 def _dist(fw, i, side):
@@ -242,6 +381,12 @@ def _dist(fw, i, side):
         return 0x3fffffff
     _m[0] = cell_t(fw.plm, _r[0])
     _m[1] = cell_t(fw.plm, _r[1])
+    return _dist_to(fw, i, side)
+
+
+def _dist_to(fw, i, side):
+    # at least the mm peer i drives to the stretch _m[0].._m[1] of the lane
+    # on `side`
     s = fw.peers.s[i]
     return _reach(fw, s if side == 0 else fw.plm.length - s, fw.peers.t[i])
 
@@ -254,25 +399,45 @@ def _reach(fw, u, t):
     # or beyond the last: no robot drives across the crop rows.
     if u <= 0:
         return _seg(fw, u, t)
+    _m[2] = u
+    _m[3] = t
+    if u <= fw.plm.length and _beside_rows(fw, t):
+        return _from_row(fw)
+    return _least(_round(fw, 1), _round(fw, 0))
+
+
+def _beside_rows(fw, t):
     half = fw.plm.spacing >> 1
-    top = fw.plm.row_t(fw.plm.rows) + half
-    if -half < t < top and u <= fw.plm.length:
-        a = u + _seg(fw, 0, t)
-        b = 2 * fw.plm.length - u
-        return a if a < b else b
-    a = _round(fw, u, t, -half, 1)
-    b = _round(fw, u, t, top, 0)
-    return a if a < b else b
+    return -half < t < fw.plm.row_t(fw.plm.rows) + half
 
 
-def _round(fw, u, t, c, below):
-    # to the row ends' line beyond the corner at c, then to my cells (each
-    # part at least its straight distance)
-    lo = _m[0]
-    hi = _m[1]
+def _from_row(fw):
+    # out of the row by its near end, or by the far one and all the way back
+    return _least(_m[2] + _seg(fw, 0, _m[3]), 2 * fw.plm.length - _m[2])
+
+
+def _round(fw, below):
+    # from (_m[2], _m[3]) to the row ends' line beyond the corner before the
+    # first row (below) or beyond the last, then to my cells (each part at
+    # least its straight distance)
+    half = fw.plm.spacing >> 1
     if below:
-        return hypot(u, t - c if t > c else 0) + hypot(fw.cfg.lane_offset, lo - c if lo > c else 0)
-    return hypot(u, c - t if t < c else 0) + hypot(fw.cfg.lane_offset, c - hi if hi < c else 0)
+        c = -half
+        return hypot(_m[2], _past(_m[3], c)) + _lane_leg(fw, _past(_m[0], c))
+    c = fw.plm.row_t(fw.plm.rows) + half
+    return hypot(_m[2], _past(c, _m[3])) + _lane_leg(fw, _past(c, _m[1]))
+
+
+def _lane_leg(fw, d):
+    return hypot(fw.cfg.lane_offset, d)
+
+
+def _past(a, b):
+    return a - b if a > b else 0
+
+
+def _least(a, b):
+    return a if a < b else b
 
 
 def _seg(fw, u, t):
@@ -280,7 +445,7 @@ def _seg(fw, u, t):
     return hypot(u + fw.cfg.lane_offset, _out(t, _m[0], _m[1]))
 
 
-_m = [0, 0]         # the lane stretch (t, mm) _reach measures to
+_m = [0, 0, 0, 0]   # the lane stretch (t, mm) _reach measures to, and its point (u, t)
 
 
 def _out(t, lo, hi):
@@ -336,20 +501,27 @@ def _comes_after(fw, i):
     # it can get there, even at full speed from where it may be by now: it
     # follows me (its motion check keeps it behind me, type 3), as I may
     # follow it.
+    return _comes_my_way(fw, i) and _far_behind(fw, i)
+
+
+def _comes_my_way(fw, i):
     it = fw.peers.its[i]
-    side = fw.me.sides >> 1
     if it.sides == 3:
-        if it.dside != side or it.ldir == fw.me.ldir:
-            return False
-    elif (it.sides != fw.me.sides or it.ldir != fw.me.ldir
-          or _ahead(fw, i, fw.t, it.ldir) > -fw.corridor):
-        return False
+        return it.dside == fw.me.sides >> 1 and it.ldir != fw.me.ldir
+    return (it.sides == fw.me.sides and it.ldir == fw.me.ldir
+            and _ahead(fw, i, fw.t, it.ldir) <= -fw.corridor)
+
+
+def _far_behind(fw, i):
     _m[0] = _m[1] = fw.t
-    s = fw.peers.s[i]
-    d = _reach(fw, s if side == 0 else fw.plm.length - s, fw.peers.t[i])
-    d -= fw.cfg.speed * fw.peers.info_age(i, fw.now) // 1000
-    e = fw.s - lane_s(fw.plm, side, fw.cfg.lane_offset)
-    return d > (e if e >= 0 else -e) + fw.corridor + fw.news_mm
+    d = _dist_to(fw, i, fw.me.sides >> 1) - _drift(fw, i)
+    return d > _onto_lane(fw) + fw.corridor + fw.news_mm
+
+
+def _onto_lane(fw):
+    # my way from where I am onto my lane
+    e = fw.s - lane_s(fw.plm, fw.me.sides >> 1, fw.cfg.lane_offset)
+    return e if e >= 0 else -e
 
 
 def _entering(fw, i):

@@ -30,6 +30,9 @@ could contest it is known to have heard it):
     bit  4       echo: the next two parts are set
     bits 5..12   echo_robot: a robot whose posted claim I heard
     bits 13..28  echo_seq: the seq of its last frame I took
+    bit  29      yields: my held claim yields to held ones it overlaps (I
+                 stop on the lane short of their cells until they are
+                 released; see firmware/claims.py)
 
 Each of the first 14 ints uses the smallest msgpack encoding, chosen exactly
 as msgpack-python's packer does (positive fixint, negative fixint, uint8/16/32
@@ -50,7 +53,7 @@ values end where they did in the whole frame, not 3 bytes before its end.
 
 Valid ranges (anything else is never sent and never accepted):
 
-    VERSION 4 | robot, priority, jc, jl 0..255 | seq 0..65535 | state 0..2**29 - 1
+    VERSION 5 | robot, priority, jc, jl 0..255 | seq 0..65535 | state 0..2**30 - 1
     claim 0..2**30 - 1
     path_type, direction 0..1 | x, y, tx, ty -(2**30 - 1) .. 2**30 - 1 (mm)
 
@@ -67,7 +70,7 @@ version other than VERSION, non-int elements, 64-bit ints (0xcf/0xd3: never
 needed, and a 32-bit board could not read them without bigints),
 out-of-range values, a CRC not encoded as uint16 or not matching, truncation
 and trailing bytes. Versions 1 (no CRC), 2 (no claim) and 3 (no echo) are
-not accepted: a fleet runs one firmware version.
+and 4 (no yield bit) are not accepted: a fleet runs one firmware version.
 
 Both encode_into and decode_into are allocation-free on MicroPython and never
 raise on bad input. They share a module-level scratch list, so they are not
@@ -85,7 +88,7 @@ except ImportError:
 
 _IS_MP = sys.implementation.name == "micropython"
 
-VERSION = const(4)
+VERSION = const(5)
 MAX_FRAME = const(48)
 
 # path_type
@@ -117,7 +120,7 @@ _XY = const(0x3fffffff)
 
 # Per-element bounds, in frame order (element 0 is the version).
 _LO = (VERSION, 0, 0, 0, 0, 0, -_XY, -_XY, -_XY, -_XY, 0, 0, 0, 0)
-_HI = (VERSION, 255, 65535, 255, 1, 1, _XY, _XY, _XY, _XY, 255, 255, 0x1fffffff, _XY)
+_HI = (VERSION, 255, 65535, 255, 1, 1, _XY, _XY, _XY, _XY, 255, 255, _XY, _XY)
 
 # Payload bytes for the tags 0xcc..0xd3; 0 marks the 64-bit ints we reject.
 _WIDTH = (1, 2, 4, 0, 1, 2, 4, 0)
@@ -152,6 +155,7 @@ class Itinerary:
         self.echo = 0     # 1: echo_robot, echo_seq are set
         self.echo_robot = 0   # a robot whose posted claim I heard ...
         self.echo_seq = 0     # ... and the seq of its last frame I took
+        self.yields = 0   # 1: the held claim yields to held ones it overlaps
 
     def copy_from(self, other):
         self.robot = other.robot
@@ -177,6 +181,7 @@ class Itinerary:
         self.echo = other.echo
         self.echo_robot = other.echo_robot
         self.echo_seq = other.echo_seq
+        self.yields = other.yields
 
 
 def _load(it):
@@ -216,13 +221,13 @@ def _pack_state(it):
     st = it.state
     r = it.echo_robot
     q = it.echo_seq
-    if not (_int(st) and _int(r) and _int(q) and _bit(it.echo)):
+    if not (_int(st) and _int(r) and _int(q) and _bit(it.echo) and _bit(it.yields)):
         return -1
     if not (0 <= st <= 15 and 0 <= r <= 255 and 0 <= q <= 65535):
         return -1
     if not it.echo:
-        return st if r == 0 and q == 0 else -1
-    return st | 16 | (r << 5) | (q << 13)
+        return st | (it.yields << 29) if r == 0 and q == 0 else -1
+    return st | 16 | (r << 5) | (q << 13) | (it.yields << 29)
 
 
 def _int(v):
@@ -251,6 +256,7 @@ def _store(it):
     it.echo = (w >> 4) & 1
     it.echo_robot = (w >> 5) & 255
     it.echo_seq = (w >> 13) & 0xFFFF
+    it.yields = (w >> 29) & 1
     w = v[13]
     it.tm = w & 255
     it.held = (w >> 8) & 1
@@ -442,8 +448,9 @@ def _parse(buf, end):
 
 
 def _echo_ok():
-    # echo parts without the echo bit are never sent
-    w = _vals[12]
+    # echo parts without the echo bit are never sent (the yield bit above
+    # them stands alone)
+    w = _vals[12] & 0x1fffffff
     return w < 16 or (w & 16) != 0
 
 

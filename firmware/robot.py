@@ -277,10 +277,17 @@ class Firmware:
         self.post_mm = c.speed * (c.settle_ms + 2 * c.tick_ms) // 1000 + self.step_mm
         self.echo_i = 0             # the peer slot I echoed last
         self.blockers = []          # robots whose dead bodies made me give targets up
-        self.way_mm = 0             # length of my claimed way (claims.way)
+        self.way_mm = 0             # my claimed way into my next siding, with margins (claims.way)
         # a claim that I am through before a peer can get there does not
-        # wait for it: margin for hold-ups (claims._first)
+        # wait for it: margin for hold-ups on a way into a row (claims._first)
         self.first_mm = c.speed * (c.spray_ms + 2 * c.max_delay_ms) // 1000
+        # the drive a quarter turn in place costs (a body whose turn time
+        # is not configured is taken to turn at 90 deg/s)
+        self.turn_mm = c.speed * (c.turn_ms or 1000) // 1000
+        # a claim that yields stops this far short of the cells it yields
+        # to, at hold_t on the lane (claims.hold)
+        self.hold_mm = self.corridor + c.safe_distance
+        self.hold_t = 0
         # how far a robot drives while news of me reaches it (twice the delay designed for)
         self.news_mm = c.speed * 2 * c.max_delay_ms // 1000
         self.claim_row = 0          # the row my held claim ends in (0: garage)
@@ -886,7 +893,7 @@ class Firmware:
         self._claim()
         if self.cfg.avoid and self.cfg.lane_claims:
             g = self._lane_claim()
-            if g == 0 or (g == 2 and self._to_gate()):
+            if g == 0 or (g == 2 and self._to_gate()) or (g == 3 and self._to_hold()):
                 # Waiting for a claim, in a siding: I will not move before it
                 # is granted and heard, so I announce where I stand (peers
                 # that hear me late must not think I may be driving on).
@@ -959,7 +966,7 @@ class Firmware:
             return False
         if k == WP_GARAGE and self.home_wait:
             self.home_wait = False      # (_wait_home: out again from here)
-            self.me.sides = self.me.held = 0     # home: nothing claimed
+            self.me.sides = self.me.held = self.me.yields = 0     # home: nothing claimed
             self.counters.replans += 1
             self._plan_from_garage()
             self.state = GARAGE
@@ -967,7 +974,7 @@ class Firmware:
             return False
         if k == WP_GARAGE:
             self.state = DONE
-            self.me.sides = self.me.held = 0     # home: nothing claimed
+            self.me.sides = self.me.held = self.me.yields = 0     # home: nothing claimed
             return False
         if k == WP_EXIT:
             self.last_row = self.wr[self.wi]
@@ -1007,17 +1014,26 @@ class Firmware:
         inside = claims.in_row(self)
         if m.held:
             if not (self.path_type == WORKING and self.row == self.claim_row):
+                if claims.in_spur(self):
+                    m.sides = m.held = m.yields = 0     # on my garage's spur: a siding
+                    return 1
                 self.claim_row = claims.way(self, self.wi)   # keep what lies ahead
+                if m.yields and not claims.hold(self):
+                    m.yields = 0        # nothing left to yield to
+                if m.yields:
+                    self.stop_code_next = avoid.CLAIM
+                    return 3
                 return 1
             if not claims.past_entry_gate(self):
                 return 1                # entering my next row
-            m.sides = m.held = 0        # in my next siding: released
+            m.sides = m.held = m.yields = 0     # in my next siding: released
         if not (self.parked or (inside and k != WP_SPRAY and k != WP_ENTRY)):
             m.sides = 0
-            if not inside:
+            if not (inside or claims.in_spur(self)):
                 # on the lane with no claim (a restart there): it is in use
                 self.claim_row = claims.way(self, self.wi)
                 m.held = 1
+                m.yields = 0
             return 1
         # Leaving a siding: decided and posted just in time, so that the
         # claim settles while I drive to the gate (decided early, it would
@@ -1036,9 +1052,12 @@ class Firmware:
             self.claim_since = self.now
             self.peers.post((m.seq + 1) & 0xFFFF)   # (the next frame carries it)
         self.claim_row = claims.way(self, self.wi)
-        if (age(self.now, self.claim_since) >= self.cfg.settle_ms and claims.free(self)
-                and claims.heard(self)):
+        f = 0
+        if age(self.now, self.claim_since) >= self.cfg.settle_ms:
+            f = claims.free(self)
+        if f and claims.heard(self):
             m.held = 1
+            m.yields = 1 if f == 2 else 0
             self.parked = False
             self.counters.claims += 1
             return 1
@@ -1133,6 +1152,20 @@ class Firmware:
         self.goal_t = self.plm.row_t(self.plm.row_of_t(self.t))
         self.path_s = self.goal_s
         self.path_t = self.goal_t
+        return False
+
+    def _to_hold(self):
+        # My claim yields (claims.hold): on the lane my way ends on, drive
+        # no further than hold_t. True when there (stop).
+        if side_of(self.plm, self.s) != self.me.dside:
+            return False            # (a crossing, not round its corner yet)
+        h = self.hold_t
+        up = claims.hold_dir(self) == 0
+        if (self.t >= h - self.cfg.arrive_mm) if up else (self.t <= h + self.cfg.arrive_mm):
+            return True
+        if (self.goal_t > h) if up else (self.goal_t < h):
+            self.goal_t = h
+            self.path_t = h
         return False
 
     def _avoid(self):
@@ -1232,7 +1265,7 @@ class Firmware:
         if self.gate <= self.s <= self.plm.length - self.gate:
             # in my row's siding: what I held was the way on from the other
             # end; the way out from this end is claimed anew at its gate
-            self.me.sides = self.me.held = 0
+            self.me.sides = self.me.held = self.me.yields = 0
         self._build_route(lead[-1][0], lead[-1][1], lead, back, [])
         self._goal()
         self._claim()
@@ -1300,10 +1333,10 @@ class Firmware:
         # Home with targets given up for a dead body: if one of those robots
         # is heard again (it was cut off, not dead), its body may have moved:
         # out again for every target not sprayed (a new plan, as at boot).
-        p = self.peers
+        # (checked every tick at home: kept small, so that MicroPython
+        # keeps its call frame off the heap)
         for r in self.blockers:
-            i = p.find(r)
-            if i >= 0 and not p.gone(i, self.now):
+            if self._heard_again(r):
                 self.blockers = []
                 self._plan_from_garage()
                 self.counters.replans += 1
@@ -1311,6 +1344,10 @@ class Firmware:
                 self.parked = True
                 return True
         return False
+
+    def _heard_again(self, r):
+        i = self.peers.find(r)
+        return i >= 0 and not self.peers.gone(i, self.now)
 
     def _back_off(self):
         # I am stopped, and in the way of a robot with right of way: I make

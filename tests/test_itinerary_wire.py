@@ -27,18 +27,20 @@ def make(v):
         return _ti.make(v)          # (as the state: never sent)
     it = _ti.make(v[:11] + [w & 15] + v[12:])
     it.echo, it.echo_robot, it.echo_seq = (w >> 4) & 1, (w >> 5) & 255, (w >> 13) & 0xFFFF
+    it.yields = (w >> 29) & 1
     return it
 
 
 def values_of(it):
     """The 12 plain frame values (the state word packed) and the claim's parts."""
     v = _ti.values_of(it)
-    return v[:11] + [state_of(it.state, it.echo, it.echo_robot, it.echo_seq)] + v[12:20]
+    return v[:11] + [state_of(it.state, it.echo, it.echo_robot, it.echo_seq, it.yields)] + v[12:20]
 
 
 def state_word_ok(w):
-    # a state word as sent: the echo's parts only with its bit
-    return w < 16 or bool(w & 16)
+    # a state word as sent: the echo's parts only with its bit (the yield
+    # bit above them stands alone)
+    return (w & 0x1fffffff) < 16 or bool(w & 16)
 
 FIELDS = ("robot", "seq", "priority", "path_type", "direction",
           "x", "y", "tx", "ty", "jc", "jl", "state", "claim")
@@ -55,10 +57,12 @@ ZEROS = [0] * (12 + len(PARTS))
 parts_st = st.tuples(*(st.integers(lo, hi) for lo, hi in PART_RANGES)).map(list)
 # the claim word drawn both whole and part by part (each part's bounds)
 claim_st = st.one_of(st.integers(0, CLAIM_MAX), parts_st.map(claim_of))
-# the state word: a state alone, or with an echo
-state_st = st.one_of(st.integers(0, 15),
-                     st.tuples(st.integers(0, 15), st.integers(0, 255), st.integers(0, 65535))
-                     .map(lambda t: state_of(t[0], 1, t[1], t[2])))
+# the state word: a state alone, or with an echo; either with the yield bit
+state_st = st.tuples(
+    st.one_of(st.integers(0, 15),
+              st.tuples(st.integers(0, 15), st.integers(0, 255), st.integers(0, 65535))
+              .map(lambda t: state_of(t[0], 1, t[1], t[2]))),
+    st.integers(0, 1)).map(lambda t: t[0] | t[1] << 29)
 values_st = st.tuples(*([st.integers(lo, hi) for lo, hi in RANGES[:11]]
                         + [state_st, claim_st])).map(list)
 
@@ -568,15 +572,15 @@ bad = []
 tails = (b"\xce\x40\x00\x00\x00", b"\xce\xff\xff\xff\xff", b"\xd2\x80\x00\x00\x00",
          b"\xd2\x7f\xff\xff\xff", b"\xd2\xc0\x00\x00\x00")
 for tail in tails:
-    for f in (bytes([0x9f, 4, 0, 0, 0, 0, 0]) + tail + bytes(7),
-              bytes([0x9f, 4]) + bytes(12) + tail):
+    for f in (bytes([0x9f, iti.VERSION, 0, 0, 0, 0, 0]) + tail + bytes(7),
+              bytes([0x9f, iti.VERSION]) + bytes(12) + tail):
         f = bytearray(f + b"\xcd\x00\x00")
         c = crc16(f, 0, len(f) - 2)         # sealed: the parser must refuse it
         f[-2] = c >> 8
         f[-1] = c & 0xff
         bad.append(bytes(f))
 # the widest claim word (2**30 - 1) as int32 is in range: taken
-okw = bytearray(bytes([0x9f, 4]) + bytes(12) + b"\xd2\x3f\xff\xff\xff\xcd\x00\x00")
+okw = bytearray(bytes([0x9f, iti.VERSION]) + bytes(12) + b"\xd2\x3f\xff\xff\xff\xcd\x00\x00")
 c = crc16(okw, 0, len(okw) - 2)
 okw[-2] = c >> 8
 okw[-1] = c & 0xff

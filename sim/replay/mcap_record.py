@@ -42,7 +42,7 @@ _NS = 1_000_000          # ns per ms
 
 _ITINERARY_FIELDS = ("robot", "seq", "priority", "path_type", "direction", "x", "y", "tx", "ty",
                      "jc", "jl", "state", "tm", "held", "ldir", "sides", "lo", "hi", "into",
-                     "dside", "echo", "echo_robot", "echo_seq")
+                     "dside", "echo", "echo_robot", "echo_seq", "yields")
 
 
 def _schema(name, props):

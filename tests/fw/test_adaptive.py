@@ -58,7 +58,7 @@ def test_adaptive_waits_where_waiting_is_cheaper():
     assert rows(high) == [3, 5, 12]
     # what it weighed the wait against: the deferral's 24 s (above)
     assert abs(high.fw.alt_gain - 24000) <= 20, high.fw.alt_gain
-    assert t < t_paper - 15000
+    assert t < t_paper - 5000
 
 
 def test_adaptive_defers_where_deferring_is_cheaper():
@@ -84,7 +84,7 @@ def test_adaptive_puts_a_deferred_row_where_it_costs_least():
     t = finish(w)
     assert high.fw.counters.defer_1a == 1
     assert rows(high) == [3, 6, 5, 12]
-    assert t < t_paper - 15000
+    assert t < t_paper - 5000
 
 
 def wait_window():

@@ -239,3 +239,56 @@ def test_parking_beside_a_parked_neighbour():
     for body in (a, b):
         gx, gy = body.fw.cfg.garage
         assert abs(body.x - gx) <= 30 and abs(body.y - gy) <= 30
+
+
+# -- claims that yield ---------------------------------------------------------------
+
+def test_a_claim_that_yields_cannot_be_yielded_to():
+    # Two claims that stop for each other would both stand on the lane for
+    # ever: a held claim may be yielded to only if it does not yield itself.
+    w = World()
+    me = w.add(0, 1, [(8000, y(19))], (A_GARAGE, y(8)))
+    other = w.add(1, 0, [(8000, y(2))], (A_GARAGE, y(11)))
+    fw = me.fw
+    fw.s, fw.t = 300, fw.plm.row_t(19)          # at my gate in row 19, going home
+    fw.me.sides, fw.me.lo, fw.me.hi, fw.me.ldir = 1, 8, 19, 1
+    p = fw.peers
+    it = claim(1, 2, 11, ldir=0, held=1)        # coming up the lane to cell 11
+    it.robot = 1
+    it.seq = 1
+    it.state = 1
+    p.update(it, 0, fw.plm)
+    fw.now = 0
+    i = p.find(1)
+    assert claims._yieldable(fw, i)             # 11 m + 1.7 m: ahead of me by 6.3 m
+    it.yields = 1
+    p.its[i].yields = 1
+    assert not claims._yieldable(fw, i)
+    assert other.fw is not None
+
+
+def test_a_robot_drives_up_to_a_held_claim_it_yields_to():
+    # D exits row 19 at its A end and goes home down the lane to cell 8;
+    # U exits row 2 at the A end and goes home up it to cell 11: their ways
+    # overlap head-on at cells 8..11. The one granted second does not wait
+    # in its row for the whole of the other's way: it drives along the lane
+    # up to a corridor and a safe distance short of the other's cells,
+    # stops there while that claim stands, and goes on once it is released.
+    w = World()
+    u = w.add(0, 0, [(8000, y(1)), (8000, y(2))], (A_GARAGE, y(11)))
+    d = w.add(1, 1, [(8000, y(18)), (8000, y(19))], (A_GARAGE, y(8)))
+    log = []
+
+    def watch(w):
+        log.append([(b.fw.me.held, b.fw.me.yields, b.fw.t, b.fw.state) for b in (u, d)])
+        return False
+    w.run(400, until=watch)
+    clean(w)
+    yielded = [k for k, e in enumerate(log) for j in (0, 1) if e[j][1] and e[1 - j][0]]
+    assert yielded, "nobody yielded"
+    k = yielded[0]
+    j = 0 if log[k][0][1] else 1
+    # while yielding it moved along the lane (it did not wait in its row)
+    ts = [e[j][2] for e in log[k:] if e[j][1]]
+    assert max(ts) - min(ts) >= 1000
+    assert w.min_dist >= 2 * RADIUS + 300

@@ -21,10 +21,10 @@ PARTS = ("tm", "held", "ldir", "sides", "lo", "hi", "into", "dside")
 SHIFTS = (0, 8, 9, 10, 12, 20, 28, 29)
 WIDTHS = (8, 1, 1, 2, 8, 8, 1, 1)
 # the echo's parts, in the state word (the 12th value) above the state
-EPARTS = ("echo", "echo_robot", "echo_seq")
-ESHIFTS = (4, 5, 13)
+EPARTS = ("echo", "echo_robot", "echo_seq", "yields")
+ESHIFTS = (4, 5, 13, 29)
 # the one-bit parts: exactly the int 0 or 1 (a bool is refused)
-BITS = ("held", "ldir", "into", "dside")
+BITS = ("held", "ldir", "into", "dside", "yields")
 ATTRS = FIELDS + PARTS + EPARTS
 XY = 2 ** 30 - 1
 CLAIM_MAX = 2 ** 30 - 1
@@ -35,9 +35,9 @@ RANGES = {
     "jc": (0, 255), "jl": (0, 255), "state": (0, 15),
     "tm": (0, 255), "held": (0, 1), "ldir": (0, 1), "sides": (0, 3),
     "lo": (0, 255), "hi": (0, 255), "into": (0, 1), "dside": (0, 1),
-    "echo": (0, 1), "echo_robot": (0, 255), "echo_seq": (0, 65535),
+    "echo": (0, 1), "echo_robot": (0, 255), "echo_seq": (0, 65535), "yields": (0, 1),
 }
-STATE_MAX = 2 ** 29 - 1
+STATE_MAX = 2 ** 30 - 1
 # Index of each element in a frame whose earlier elements are all single
 # bytes (the zero frame): header 0, version 1, robot 2, ... state 13, claim 14.
 AT = {}
@@ -139,19 +139,20 @@ def sample():
 
 def biggest():
     return make([255, 65535, 255, 1, 1, -XY, XY, -XY, XY, 255, 255, 15,
-                 255, 1, 1, 3, 255, 255, 1, 1, 1, 255, 65535])
+                 255, 1, 1, 3, 255, 255, 1, 1, 1, 255, 65535, 1])
 
 
-def state_of(state, echo, robot, seq):
+def state_of(state, echo, robot, seq, yields=0):
     # the state word, straight from the bit layout
-    return state | (echo << ESHIFTS[0]) | (robot << ESHIFTS[1]) | (seq << ESHIFTS[2])
+    return (state | (echo << ESHIFTS[0]) | (robot << ESHIFTS[1]) | (seq << ESHIFTS[2])
+            | (yields << ESHIFTS[3]))
 
 
 ZEROS = [0] * len(ATTRS)
 
 
 def test_constants():
-    assert iti.VERSION == 4 and iti.MAX_FRAME == 48
+    assert iti.VERSION == 5 and iti.MAX_FRAME == 48
     assert (iti.WORKING, iti.TRANSITION) == (0, 1)
     assert (iti.A_TO_B, iti.B_TO_A, iti.UP, iti.DOWN) == (0, 1, 0, 1)
     states = (iti.GARAGE, iti.TO_ROW, iti.IN_ROW, iti.SPRAYING, iti.WAITING,
@@ -225,17 +226,17 @@ def test_known_frame():
     # | hi 9 << 20 | into 1 << 28 | dside 1 << 29
     # = 0xc8 + 0x100 + 0x200 + 0x800 + 0x5000 + 0x900000 + 0x10000000 + 0x20000000
     expected = bytes([
-        0x9f, 0x04, 0x03, 0xcd, 0x10, 0x92, 0x07, 0x00, 0x01,
+        0x9f, 0x05, 0x03, 0xcd, 0x10, 0x92, 0x07, 0x00, 0x01,
         0xcd, 0x30, 0x39,            # x 12345
         0xd1, 0xdd, 0xc3,            # y -8765
         0xcd, 0x3e, 0x80,            # tx 16000
         0xd1, 0xdc, 0xd8,            # ty -9000
         0x0c, 0x0b, 0x03,            # jc, jl, state (no echo)
         0xce, 0x30, 0x90, 0x5b, 0xc8,  # claim 0x30905bc8
-        0xcd, 0x1b, 0x8e])           # crc 0x1b8e of the 30 bytes before it
+        0xcd, 0xeb, 0x68])           # crc 0xeb68 of the 30 bytes before it (binascii.crc_hqx)
     assert frame == expected, frame
     assert len(frame) == 32
-    assert crc_bits(expected[:-2]) == 0x1b8e
+    assert crc_bits(expected[:-2]) == 0xeb68
     assert crc_bits(frame) == 0              # a whole frame is one codeword
     assert decodes(frame) == values_of(sample())
 
@@ -315,7 +316,7 @@ def test_extremes_round_trip():
 
 def echo_consistent(it, name):
     # the echo's parts are sent only with the echo bit set
-    if name in EPARTS[1:]:
+    if name in EPARTS[1:3]:
         it.echo = 1
     elif not it.echo:
         it.echo_robot = it.echo_seq = 0
@@ -342,7 +343,13 @@ def test_state_word():
         frame = encode(it)
         assert frame == seal(z[:at] + enc + z[at + 1:]), (st, e, r, q, frame)
         assert decodes(frame) == values_of(it)
-    assert state_of(15, 1, 255, 65535) == STATE_MAX
+    assert state_of(15, 1, 255, 65535, 1) == STATE_MAX
+    # the yield bit, with or without an echo
+    for e in (0, 1):
+        it = iti.Itinerary()
+        it.state, it.echo, it.yields = 6, e, 1
+        assert decodes(encode(it)) == values_of(it)
+        assert uint_enc(state_of(6, e, 0, 0, 1)) == body_of(encode(it))[at:at + 5]
     buf = bytearray(iti.MAX_FRAME)
     # echo parts without the echo bit, or out of range, are never sent ...
     for name, bad in (("echo_robot", 1), ("echo_seq", 1), ("echo", 2), ("echo", True),
@@ -354,8 +361,8 @@ def test_state_word():
             it.echo = 1
         assert iti.encode_into(it, buf) == 0, (name, bad)
     # ... nor accepted: a state word with robot or seq bits but no echo bit,
-    # or beyond 29 bits
-    for w in (32, 1 << 13, (1 << 29) - 1 - 16, 1 << 29, 2 ** 30 - 1):
+    # or beyond 30 bits
+    for w in (32, 1 << 13, (1 << 29) - 1 - 16, (1 << 30) - 1 - 16, 1 << 30):
         assert decodes(seal(z[:at] + uint_enc(w) + z[at + 1:])) is None, w
     assert decodes(seal(z[:at] + uint_enc(STATE_MAX) + z[at + 1:])) is not None
 
@@ -468,7 +475,9 @@ def test_bit_parts_take_only_int_0_and_1():
             setattr(it, name, v)
             n = iti.encode_into(it, buf)
             dst = iti.Itinerary()
-            assert n == 32 and iti.decode_into(buf, n, dst), (name, v)
+            # (the sample's state word is one byte; with the yield bit, 5)
+            assert n == (36 if name == "yields" and v else 32), (name, v)
+            assert iti.decode_into(buf, n, dst), (name, v)
             got = getattr(dst, name)
             assert type(got) is int and got == v, (name, v)
         for bad in (True, False, 2, -1, 1.0, 0.0, None, "0", "1"):
@@ -518,7 +527,7 @@ def test_decode_claim_word_bounds():
     )
     for enc, w in good:
         got = decodes(seal(put(z, "claim", enc)))
-        assert got == [0] * 12 + parts_of(w) + [0, 0, 0], (enc, got)
+        assert got == [0] * 12 + parts_of(w) + [0, 0, 0, 0], (enc, got)
     # the top bits, part by part as the layout says (tm, held, ldir, sides,
     # lo, hi, into, dside)
     for enc, parts in (
@@ -529,7 +538,7 @@ def test_decode_claim_word_bounds():
             (b"\xce\x31\x41\x40\x00", [0, 0, 0, 0, 20, 20, 1, 1]),
             (b"\xce\x30\x90\x5b\xc8", list(SAMPLE_CLAIM)),
             (b"\xce\x3f\xff\xff\xff", [255, 1, 1, 3, 255, 255, 1, 1])):
-        assert decodes(seal(put(z, "claim", enc))) == [0] * 12 + parts + [0, 0, 0], enc
+        assert decodes(seal(put(z, "claim", enc))) == [0] * 12 + parts + [0, 0, 0, 0], enc
     bad = (
         b"\xce\x40\x00\x00\x00",          # 2**30: one beyond the 30 bits
         b"\xce\x7f\xff\xff\xff", b"\xce\x80\x00\x00\x00", b"\xce\xff\xff\xff\xff",
@@ -551,7 +560,7 @@ def test_decode_claim_word_bounds():
     g = body_of(encode(sample()))
     at = len(g) - 5                        # the sample's claim is a uint32
     assert g[at] == 0xce
-    assert decodes(seal(g[:at] + b"\xce\x3f\xff\xff\xff")) == values_of(sample())[:12] + parts_of(CLAIM_MAX) + [0, 0, 0]
+    assert decodes(seal(g[:at] + b"\xce\x3f\xff\xff\xff")) == values_of(sample())[:12] + parts_of(CLAIM_MAX) + [0, 0, 0, 0]
     for enc in bad:
         assert decodes(seal(g[:at] + enc)) is None, enc
 
@@ -586,9 +595,9 @@ def test_version_2_frames_are_rejected():
         assert decodes(old) is None, old
         assert decodes(bytearray(old)) is None, old
         # neither with the new version number, nor with a 15 header
-        assert decodes(seal(old[:1] + b"\x04" + old[2:-TAIL])) is None
+        assert decodes(seal(old[:1] + b"\x05" + old[2:-TAIL])) is None
         assert decodes(seal(b"\x9f" + old[1:-TAIL])) is None
-        assert decodes(seal(b"\x9f\x04" + old[2:-TAIL])) is None
+        assert decodes(seal(b"\x9f\x05" + old[2:-TAIL])) is None
         # a new frame with the old header or the old version
         new = body_of(encode(make(values)))
         assert decodes(seal(b"\x9e" + new[1:])) is None
@@ -613,7 +622,8 @@ def test_decode_rejects_bad_frames():
         g[:1] + b"\x01" + g[2:],                         # version 1 ...
         g[:1] + b"\x02" + g[2:],
         g[:1] + b"\x03" + g[2:],                         # version 3 (no echo)
-        g[:1] + b"\x05" + g[2:],
+        g[:1] + b"\x04" + g[2:],                         # version 4 (no yield bit)
+        g[:1] + b"\x06" + g[2:],
         g[:1] + b"\x00" + g[2:],
         put(z, "x", b"\xc0"),                            # nil
         put(z, "x", b"\xc3"),                            # true
@@ -631,7 +641,7 @@ def test_decode_rejects_bad_frames():
         put(z, "path_type", b"\x02"),                    # path_type 2
         put(z, "direction", b"\x02"),                    # direction 2
         put(z, "state", b"\xcd\x01\x00"),                # echo parts without the echo bit
-        put(z, "state", b"\xce\x20\x00\x00\x00"),        # state word 2**29
+        put(z, "state", b"\xce\x40\x00\x00\x00"),        # state word 2**30
         put(z, "jc", b"\xcd\x01\x00"),                   # jc 256
         put(z, "claim", b"\xce\x40\x00\x00\x00"),        # claim 2**30
         put(z, "claim", b"\xff"),                        # claim -1
