@@ -35,7 +35,7 @@ on the firmware object (as firmware/avoid.py does) and allocate nothing.
 from firmware.avoid import outranks
 from firmware.itinerary import DONE
 from firmware.fixed import hypot, scale
-from firmware.plan import WP_ENTRY, WP_GARAGE, side_of, lane_s
+from firmware.plan import WP_ENTRY, WP_GARAGE, side_of, lane_s, quarter_turns
 
 _MAX_CELL = 255
 
@@ -192,12 +192,8 @@ def _step(s, t):
 
 def _corner(us, ut):
     # a leg in direction (us, ut) (14-bit unit vector) after the last one:
-    # a quarter turn in place, or a half turn when it points back (as
-    # plan.route_ms counts them)
-    if _w[9] or _w[10]:
-        dot = (us * _w[9] + ut * _w[10]) >> 14
-        if dot < 15000:
-            _w[11] += 1 if dot > -15000 else 2
+    # its turns in place, as the planner counts them
+    _w[11] += quarter_turns(_w[9], _w[10], us, ut)
     _w[9] = us
     _w[10] = ut
 
@@ -285,7 +281,7 @@ def hold(fw):
     found = False
     for i in range(p.n):
         if _binds(fw, i):
-            h = _hold_t(fw, p.its[i])
+            h = _hold_t(fw, p.its[i])     # (its cells into _r, for _behind)
             if _behind(fw):
                 continue
             if not found or (h < fw.hold_t if hold_dir(fw) == 0 else h > fw.hold_t):

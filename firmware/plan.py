@@ -170,6 +170,18 @@ def route(plm, paths, start, garage, lane, first_row=0):
     return out
 
 
+def quarter_turns(us, ut, a, b):
+    """Quarter turns in place from a leg in direction (us, ut) to one in
+    direction (a, b) (unit vectors scaled to 14 bits; (0, 0): no leg
+    before): 1 at a corner, 2 when the new leg points back, 0 straight on."""
+    if not (us or ut):
+        return 0
+    dot = (a * us + b * ut) >> 14
+    if dot >= 15000:
+        return 0
+    return 1 if dot > -15000 else 2
+
+
 def route_ms(wps, s, t, speed, turn_ms):
     """Time to drive waypoints `wps` from (s, t) at `speed` mm/s, turning in
     place at each corner (`turn_ms` per quarter turn, a half turn twice
@@ -182,16 +194,11 @@ def route_ms(wps, s, t, speed, turn_ms):
         d = hypot(ds, dt)
         if d > 0:
             ms += ms_at(d, speed)
-            if us or ut:
-                # the corner from the last leg: a quarter turn, or a half
-                # turn when the new leg points back (scaled to 14 bits)
-                a = scale(16000, ds, d)
-                b = scale(16000, dt, d)
-                dot = (a * us + b * ut) >> 14
-                if dot < 15000:
-                    ms += turn_ms if dot > -15000 else 2 * turn_ms
-            us = scale(16000, ds, d)
-            ut = scale(16000, dt, d)
+            a = scale(16000, ds, d)
+            b = scale(16000, dt, d)
+            ms += turn_ms * quarter_turns(us, ut, a, b)
+            us = a
+            ut = b
         s = w[0]
         t = w[1]
     return ms

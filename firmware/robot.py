@@ -966,7 +966,7 @@ class Firmware:
             return False
         if k == WP_GARAGE and self.home_wait:
             self.home_wait = False      # (_wait_home: out again from here)
-            self.me.sides = self.me.held = self.me.yields = 0     # home: nothing claimed
+            self._release()                 # home: nothing claimed
             self.counters.replans += 1
             self._plan_from_garage()
             self.state = GARAGE
@@ -974,7 +974,7 @@ class Firmware:
             return False
         if k == WP_GARAGE:
             self.state = DONE
-            self.me.sides = self.me.held = self.me.yields = 0     # home: nothing claimed
+            self._release()                 # home: nothing claimed
             return False
         if k == WP_EXIT:
             self.last_row = self.wr[self.wi]
@@ -1015,18 +1015,18 @@ class Firmware:
         if m.held:
             if not (self.path_type == WORKING and self.row == self.claim_row):
                 if claims.in_spur(self):
-                    m.sides = m.held = m.yields = 0     # on my garage's spur: a siding
+                    self._release()         # on my garage's spur: a siding
                     return 1
                 self.claim_row = claims.way(self, self.wi)   # keep what lies ahead
-                if m.yields and not claims.hold(self):
-                    m.yields = 0        # nothing left to yield to
                 if m.yields:
-                    self.stop_code_next = avoid.CLAIM
-                    return 3
+                    if claims.hold(self):
+                        self.stop_code_next = avoid.CLAIM
+                        return 3
+                    m.yields = 0        # nothing left to yield to
                 return 1
             if not claims.past_entry_gate(self):
                 return 1                # entering my next row
-            m.sides = m.held = m.yields = 0     # in my next siding: released
+            self._release()             # in my next siding: released
         if not (self.parked or (inside and k != WP_SPRAY and k != WP_ENTRY)):
             m.sides = 0
             if not (inside or claims.in_spur(self)):
@@ -1154,6 +1154,11 @@ class Firmware:
         self.path_t = self.goal_t
         return False
 
+    def _release(self):
+        # my claim, held or posted, is gone (a yield with it)
+        m = self.me
+        m.sides = m.held = m.yields = 0
+
     def _to_hold(self):
         # My claim yields (claims.hold): on the lane my way ends on, drive
         # no further than hold_t. True when there (stop).
@@ -1265,7 +1270,7 @@ class Firmware:
         if self.gate <= self.s <= self.plm.length - self.gate:
             # in my row's siding: what I held was the way on from the other
             # end; the way out from this end is claimed anew at its gate
-            self.me.sides = self.me.held = self.me.yields = 0
+            self._release()
         self._build_route(lead[-1][0], lead[-1][1], lead, back, [])
         self._goal()
         self._claim()
