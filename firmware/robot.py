@@ -203,6 +203,8 @@ class Counters:
              # takeover (firmware/takeover.py): targets of silent robots that
              # came to me
              "taken_over",
+             # ... and of mine that others took while I was cut off (rule 2)
+             "given_away",
              # not a count: the robot the last avoidance decision was about
              # (-1: none or many), so the sim's event can name it
              "peer")
@@ -390,6 +392,10 @@ class Firmware:
         self.spr_robot = [takeover.NOBODY] * c.max_peers   # per peer slot: whose spray
         self.spr_m = [-1] * c.max_peers                     # ... at which mission target
         self.taken = bytearray(32)      # robots taken over (a bit per id)
+        self.took = 0                   # 1: I took a robot over (rule 1)
+        self.note_i = 0                 # the peer slot I told last that I took it (rule 2)
+        self.give = 0                   # rule 2: 1 a robot told me it took me over, 2 done
+        self.rework = False             # my targets changed: a new plan in my next siding
         self.home_wait = False          # gone home to wait for my last row
         self.due = -1                   # a robot to take over (rule 1)
 
@@ -496,6 +502,13 @@ class Firmware:
         # mission target m is one I took over and nobody is known to have sprayed
         return (self.resp[m] == self.cfg.robot and self.cfg.owners[m] != self.cfg.robot
                 and not takeover.seen(self, m))
+
+    def _still_mine(self, x):
+        # the target of spray index x (-1: none known) is still mine to spray
+        n = len(self.cfg.targets)
+        if x < 0:
+            return True
+        return self._mine(x) if x < n else self._taken(x - n)
 
     def _unsprayed(self):
         # what I have to spray: my targets, then those I took over
@@ -872,8 +885,13 @@ class Firmware:
 
     def _control(self):
         self.vx = self.vy = self.spray = 0
-        if self.due >= 0 and not self.listening and self._in_siding():
+        if self.due >= 0 and not self.listening:
             self._new_work()
+        if self.give == 1 and not self.listening:
+            self._give_away()
+        if self.rework and self._in_siding():
+            self.rework = False
+            self._work_changed()
         if self.state == DONE and not (self.blockers and self._revive()):
             return
         if self.listening and not self._listened():
@@ -959,6 +977,9 @@ class Firmware:
             self.tmp_on = False
             return True
         k = self.wk[self.wi]
+        if k == WP_SPRAY and not self._still_mine(self.wx[self.wi]):
+            self.wi += 1                # given away (takeover rule 2): driven by
+            return True
         if k == WP_SPRAY:
             self.state = SPRAYING
             self.spray_start = self.now
@@ -1294,14 +1315,29 @@ class Firmware:
         return -1
 
     def _new_work(self):
-        # Takeover (firmware/takeover.py): targets of a silent robot came to
-        # me: the plan for what I have now, from where I am, my current row
-        # finished first.
+        # Takeover (firmware/takeover.py): a silent robot's targets are split
+        # at once, when the takers decide (so that they split the same set:
+        # they heard the same last frames of it); those that came to me are
+        # planned in my next siding, my current row finished first.
         n = takeover.take(self, self.due)
         self.due = -1
         self.counters.taken_over += n
-        if not n:
-            return
+        if n:
+            self.rework = True
+
+    def _give_away(self):
+        # Rule 2 of the takeover: a robot I hear took me over while I was
+        # cut off: what I have not sprayed is the takers' now, at once (the
+        # spray stops on my way pass them by: _arrive); the plan for what is
+        # left in my next siding.
+        n = takeover.give(self)
+        self.give = 0 if n < 0 else 2
+        if n > 0:
+            self.counters.given_away += n
+            self.rework = True
+
+    def _work_changed(self):
+        # the plan for the targets I have now, from where I am (in a siding)
         self.counters.replans += 1
         if self.state == DONE or self.parked:
             self.blockers = []
@@ -1538,6 +1574,8 @@ class Firmware:
     def _echo(self):
         # Echo one peer whose posted claim I heard (in turn, when several
         # have one): it is granted only once all who could contest it did.
+        # With none to echo, the echo slot carries a note instead: a robot
+        # I took over and hear again is told so (firmware/takeover.py).
         m = self.me
         m.echo = m.echo_robot = m.echo_seq = 0
         j = self.echo_i
@@ -1549,6 +1587,8 @@ class Firmware:
                 m.echo_seq = self.peers.its[j].seq
                 self.echo_i = j
                 return
+        if self.took:
+            takeover.note(self)
 
     def _posted(self, j):
         # peer j has a claim posted (not in use yet), and I hear it

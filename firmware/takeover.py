@@ -19,22 +19,32 @@ Rules, each computed alike by every robot from what it heard:
    cut-off one, and two halves of a partition must not both take over).
    Its targets not known sprayed are split among those robots in rows:
    the rows in order, cut into contiguous blocks of about equal target
-   counts, one block per robot in id order. Each robot adds its block to
-   its plan; the split is recorded in `resp`, so a robot that dies later
-   passes on what it took in the same way.
+   counts, one block per robot in id order (never the silent robot: it may
+   be back by then). Each robot splits when it decides, so that all split
+   the same set (the silent robot's last frames), and adds its block to
+   its plan in its next siding; the split is recorded in `resp`, so a
+   robot that dies later passes on what it took in the same way.
 2. Coming back: a robot that was silent (cut off) and is heard again
-   keeps its own targets. It cannot know whether the others took them:
-   each robot of a partition alone may have been cut off too, with no
-   majority anywhere (a fleet-wide receive outage), and giving targets
-   away on a guess could leave them unsprayed.
+   keeps its own targets until a robot that took it over tells it so:
+   every taker that hears it again says so in its frames (a note in the
+   echo slot, when it has no claim to echo: echo_robot = its own id,
+   echo_seq = the robot it took; a robot never echoes itself, so the note
+   cannot be taken for an echo, and older firmware ignores it). Told, the
+   returning robot gives away what it has not sprayed -- the takers split
+   exactly the targets they did not know sprayed, which include all of
+   those -- and records the split as rule 1 does (computed from its own
+   view, which may differ from the takers' in what was sprayed while it was
+   cut off). Nobody told, nothing is given: in a fleet-wide receive outage
+   each robot is alone, no majority anywhere, nobody took anything over.
 
-What a robot takes it does not give back when the silent robot returns:
-a target both spray is sprayed twice, the safe failure (never skipped). Safety is
-untouched: taken targets are ordinary targets of the plan, and a silent
-robot's body and last claims stay where they were (firmware/claims.py).
+What a robot took it keeps: a target the returning robot sprayed while
+cut off (unseen by the takers) is sprayed twice, the safe failure (never
+skipped). Safety is untouched: taken targets are ordinary targets of the
+plan, and a silent robot's body and last claims stay where they were
+(firmware/claims.py).
 
-check() and watch() run on the tick and allocate nothing; take()
-re-plans (it may allocate).
+check(), watch() and note() run on the tick and allocate nothing; take()
+and give() re-plan (they may allocate).
 """
 from firmware.itinerary import SPRAYING, DONE
 
@@ -44,6 +54,8 @@ NOBODY = 255            # resp of a target nobody in my view is to spray
 def watch(fw, i):
     """A frame of peer slot i was taken: follow its spray."""
     p = fw.peers.its[i]
+    if p.echo and p.echo_robot == p.robot and p.echo_seq == fw.cfg.robot and not fw.give:
+        fw.give = 1                 # rule 2: it took me over
     if fw.spr_robot[i] != p.robot:
         fw.spr_robot[i] = p.robot
         fw.spr_m[i] = -1
@@ -131,18 +143,68 @@ def _due(fw, i):
     return p.its[i].state != DONE
 
 
+def note(fw):
+    """Rule 2, per frame with no claim to echo: name, in turn, a robot I
+    took over and hear again, not home and done (my frame's echo slot
+    carries my own id and its id)."""
+    j = _to_tell(fw)
+    if j >= 0:
+        fw.me.echo = 1
+        fw.me.echo_robot = fw.cfg.robot
+        fw.me.echo_seq = fw.peers.its[j].robot
+        fw.note_i = j
+
+
+def _to_tell(fw):
+    # (small: MicroPython keeps a small call frame off the heap)
+    p = fw.peers
+    j = fw.note_i
+    for _ in range(p.n):
+        j = j + 1 if j + 1 < p.n else 0
+        if _told_of(fw, p.its[j]) and _alive(fw, j):
+            return j
+    return -1
+
+
+def _told_of(fw, it):
+    r = it.robot
+    return fw.taken[r >> 3] & (1 << (r & 7)) and it.state != DONE
+
+
 # -- re-planning (may allocate) -------------------------------------------------
 def take(fw, r):
     """Rule 1 for silent robot r: split its targets not known sprayed among
     the robots I hear and me. -> how many came to me."""
     fw.taken[r >> 3] |= 1 << (r & 7)
-    who = [fw.cfg.robot]
-    for i in range(fw.peers.n):
-        if _alive(fw, i):
-            who.append(fw.peers.its[i].robot)
+    fw.took = 1
+    who = [q for q in _heard(fw) if q != r]     # (never itself: it may be back)
+    who.append(fw.cfg.robot)
+    return _split(fw, r, who)
+
+
+def give(fw):
+    """Rule 2: a robot I hear took me over: my targets not sprayed are split
+    among the robots I hear (not me), as rule 1 split them. -> how many
+    (-1: I hear nobody now; told again, I give them then)."""
+    me = fw.cfg.robot
+    who = _heard(fw)
+    if not who:
+        return -1
+    n = sum(1 for m in range(len(fw.mrow)) if fw.resp[m] == me and not seen(fw, m))
+    _split(fw, me, who)
+    return n
+
+
+def _heard(fw):
+    return [fw.peers.its[i].robot for i in range(fw.peers.n) if _alive(fw, i)]
+
+
+def _split(fw, r, who):
+    # r's targets not known sprayed, rows in order, along each row by s:
+    # contiguous blocks of ~equal counts, one per robot of `who` in id order
+    # -> how many came to me
     who.sort()
     left = [m for m in range(len(fw.mrow)) if fw.resp[m] == r and not seen(fw, m)]
-    # rows in order, along each row by s: contiguous blocks of ~equal counts
     left.sort(key=lambda m: (fw.mrow[m], fw.m_s[m], m))
     n = len(left)
     mine = 0

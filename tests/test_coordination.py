@@ -232,6 +232,36 @@ def test_partitions(name, tmp_path):
     check(s, tmp_path)
 
 
+# Cut off for longer than the takeover time (15 s here) and shorter than
+# gone_ms: the others take the robot over; heard again, it is told so and
+# gives away what it has not sprayed (firmware/takeover.py, rule 2). Both
+# found while making that work: a taker that split after the cut healed
+# gave the returning robot a block, and takers splitting at different
+# times split different sets; in each case targets were left.
+HEALED = {
+    "one-back-in-a-row": (1, "partition at=150 duration=25 groups=1/0,2,3", 1, "inproc"),
+    # (over Zenoh: robot processes, as a user runs them)
+    "one-back-late": (3, "partition at=200 duration=25 groups=2/0,1,3", 2, "zenoh"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(HEALED))
+def test_a_robot_taken_over_and_heard_again_gives_its_targets_away(name, tmp_path):
+    seed, fault, back, transport = HEALED[name]
+    sc, _ = faulted(seed, [fault])
+    sc.robots.takeover = 15.0
+    s = run(sc, "itinerary", str(tmp_path), transport=transport, picture=False)
+    assert s["verdict"]["safe"] and s["verdict"]["live"], describe(s, tmp_path)
+    assert s["targets_sprayed"] == s["targets_total"], describe(s, tmp_path)
+    robots = s["per_robot"]
+    given = robots[back]["given_away"]
+    assert given > 0 and robots[back]["taken_over"] == 0
+    # it gives away only what the others took (less what it sprayed while
+    # cut off: those they could not see sprayed)
+    assert given <= sum(r["taken_over"] for r in robots)
+    assert all(r["given_away"] == 0 for r in robots if r["id"] != back)
+
+
 def test_slow_fixes_at_a_lane_corner(tmp_path):
     # chaos run 114 of 2026-12-17: three robots follow each other down the
     # A lane to row 1 on slow fixes; the front one overshoots the corner,

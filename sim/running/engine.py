@@ -404,6 +404,8 @@ class Run:
                 "given_up": c["given_up"],
                 # targets of silent robots it took over (firmware/takeover.py)
                 "taken_over": c["taken_over"],
+                # ... and of its own that others took while it was cut off
+                "given_away": c["given_away"],
                 "unresponsive": i in self.unresponsive,
                 "watchdog_stops": self.watchdog_stops[j],
             })

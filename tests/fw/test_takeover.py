@@ -85,21 +85,46 @@ def test_no_takeover_without_a_majority():
     assert b[0].fw.counters.sprayed == 2
 
 
-def test_a_cut_off_robot_that_comes_back_keeps_its_targets():
+def test_a_cut_off_robot_that_comes_back_resumes_only_what_nobody_took():
     # robot 1's radio fails both ways for 40 s after its first spray: the
-    # others take its targets over; when it is heard again it keeps its
-    # own (it cannot know that they took them): some are sprayed twice,
-    # none is left.
+    # others take its four targets left over; heard again, it is told so by
+    # their frames and gives away what it has not sprayed. Every target is
+    # sprayed; twice only what it sprayed while cut off (the takers could
+    # not see that).
     w, b = fleet()
     run_until_first_spray(w, b[1])
     b[1].mute = b[1].deaf = True
     w.run(40, until=lambda w: False)
+    # sprays it made while cut off (one it is in the middle of counts: it
+    # finishes it)
+    cut_off = b[1].fw.counters.sprayed - 1 + (b[1].fw.state == 3)
     b[1].mute = b[1].deaf = False
     assert w.run(1500)
     assert w.min_dist >= 600
-    assert min(sprayed_once_or_more(w, b)) >= 1
-    assert b[1].fw.counters.sprayed == len(PLAN[1])
+    n = sprayed_once_or_more(w, b)
+    assert min(n) >= 1, n
+    assert sum(n) - len(n) <= cut_off, (n, cut_off)
+    c = b[1].fw.counters
     assert b[0].fw.counters.taken_over + b[2].fw.counters.taken_over == 4
+    # (what it was spraying when told counts as given: it was not sprayed yet)
+    assert c.given_away >= 4 - cut_off > 0 and c.sprayed == 1 + cut_off
+    # the split it records is the takers': a later takeover passes the
+    # same targets on
+    assert bytes(b[1].fw.resp) == bytes(b[0].fw.resp) == bytes(b[2].fw.resp)
+
+
+def test_a_robot_not_taken_over_keeps_its_targets():
+    # cut off for less than the takeover time: nobody took anything, nobody
+    # tells it so, it sprays all of its own
+    w, b = fleet()
+    run_until_first_spray(w, b[1])
+    b[1].mute = b[1].deaf = True
+    w.run(8, until=lambda w: False)
+    b[1].mute = b[1].deaf = False
+    assert w.run(1500)
+    assert sprayed_once_or_more(w, b) == [1] * 9
+    assert b[1].fw.counters.given_away == 0 and b[1].fw.counters.sprayed == len(PLAN[1])
+    assert b[0].fw.counters.taken_over + b[2].fw.counters.taken_over == 0
 
 
 def test_takeover_off():
@@ -142,3 +167,4 @@ def test_a_fleet_wide_receive_outage_leaves_no_target():
     assert w.run(1500)
     assert sprayed_once_or_more(w, b) == [1] * 9
     assert sum(b[r].fw.counters.taken_over for r in b) == 0
+    assert sum(b[r].fw.counters.given_away for r in b) == 0
