@@ -257,8 +257,9 @@ def test_a_robot_taken_over_and_heard_again_gives_its_targets_away(name, tmp_pat
     given = robots[back]["given_away"]
     assert given > 0 and robots[back]["taken_over"] == 0
     # it gives away only what the others took (less what it sprayed while
-    # cut off: those they could not see sprayed)
-    assert given <= sum(r["taken_over"] for r in robots)
+    # cut off: those they could not see sprayed, and spray again)
+    taken = sum(r["taken_over"] for r in robots)
+    assert given <= taken and s["targets_resprayed"] <= taken - given + 1, describe(s, tmp_path)
     assert all(r["given_away"] == 0 for r in robots if r["id"] != back)
 
 

@@ -83,8 +83,9 @@ def test_killed_robot_process(tmp_path):
     assert not s["complete"]
     r1 = [r for r in s["per_robot"] if r["id"] == 1][0]
     assert r1["unresponsive"]
-    # the others took its targets over (firmware/takeover.py) and sprayed them
-    assert not s["unsprayed"]
+    # the others took its targets over (firmware/takeover.py) and sprayed
+    # them, none twice
+    assert not s["unsprayed"] and s["targets_resprayed"] == 0
     assert sum(r["taken_over"] for r in s["per_robot"]) > 0 and r1["taken_over"] == 0
     faults = [json.loads(l) for l in open(tmp_path / "events.jsonl") if '"fault"' in l]
     assert faults and faults[0]["robot"] == 1

@@ -30,6 +30,20 @@ def test_counted_from_the_projection(lateral):
     assert m.sprayed[0] and [e["type"] for e in ev] == ["spray"]
 
 
+def test_a_second_whole_spray_run_counts_as_a_respray():
+    m = metrics([[6.0, 0.3], [6.05, -0.2]])   # two plants at one spray point
+    stand(m, (6.02, 0.0), 30)
+    stand(m, (6.02, 0.0), 30, spray=False, t0=3000)
+    stand(m, (6.02, 0.0), 30, t0=6000)
+    assert m.sprayed.all() and not m.resprayed.any()
+    stand(m, (6.02, 0.0), 29, spray=False, t0=9000)
+    stand(m, (6.02, 0.0), 29, t0=12000)       # a spray run cut short: not one
+    assert not m.resprayed.any()
+    stand(m, (6.02, 0.0), 1, spray=False, t0=15000)
+    stand(m, (6.02, 0.0), 30, t0=16000)
+    assert m.resprayed.sum() == 1
+
+
 def test_not_counted_when_only_passing():
     m = metrics([[6.0, 0.3]])
     for k in range(60):                       # spray on, driving past at 0.5 m/s

@@ -429,6 +429,8 @@ class Run:
             "collisions": m.collisions, "crop_damage": m.crop_damage,
             "min_distance_m": round(float(m.min_distance_m), 4) if n > 1 else None,
             "targets_total": len(self.targets), "targets_sprayed": int(m.sprayed.sum()),
+            # targets sprayed more than once (a whole spray run again)
+            "targets_resprayed": int((m.resprayed > 0).sum()),
             "unsprayed": unsprayed,
             "avoidance": total, "per_robot": per,
             "unresponsive": sorted(self.unresponsive),

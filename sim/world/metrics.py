@@ -40,6 +40,9 @@ class Metrics:
         self.crop_damage_s = np.zeros(n)
         self.sprayed = np.zeros(m, dtype=bool)
         self.sprayed_by = np.full(m, -1, dtype=np.int64)
+        # whole spray runs at a target already sprayed (wasted spray: a
+        # target taken over and sprayed by its owner as well, say)
+        self.resprayed = np.zeros(m, dtype=np.int64)
         self.home_ms = np.full(n, -1, dtype=np.int64)
         self.min_distance_m = math.inf
 
@@ -136,16 +139,25 @@ class Metrics:
                     continue
                 d = np.where(self.sprayed, np.inf, tdist[i])
                 m = int(np.argmin(d))
-                if not d[m] <= self.spray_tolerance:
-                    self._spray_target[i] = -1
-                    self._spray_count[i] = 0
-                    continue
-                if self._spray_target[i] == m:
+                again = not d[m] <= self.spray_tolerance
+                if again:
+                    # (no unsprayed target here: one sprayed before?)
+                    m = int(np.argmin(tdist[i]))
+                    if not tdist[i, m] <= self.spray_tolerance:
+                        self._spray_target[i] = -1
+                        self._spray_count[i] = 0
+                        continue
+                key = m + len(self.targets) if again else m
+                if self._spray_target[i] == key:
                     self._spray_count[i] += 1
                 else:
-                    self._spray_target[i] = m
+                    self._spray_target[i] = key
                     self._spray_count[i] = 1
-                if self._spray_count[i] >= self.spray_ticks:
+                if self._spray_count[i] >= self.spray_ticks and again:
+                    self.resprayed[m] += 1
+                    self._spray_target[i] = -1
+                    self._spray_count[i] = 0
+                elif self._spray_count[i] >= self.spray_ticks:
                     self.sprayed[m] = True
                     self.sprayed_by[m] = i
                     self._spray_target[i] = -1
