@@ -59,7 +59,10 @@ def assert_clean(s):
     assert s["collisions"] == 0, s["collisions"]
     assert s["crop_damage"] == 0, s["crop_damage"]
     assert s["targets_sprayed"] == s["targets_total"], s["unsprayed"]
-    assert s["targets_resprayed"] == 0, s["targets_resprayed"]
+    # sprayed twice only what a robot cut off for the takeover time sprayed
+    # before it was heard again (firmware/takeover.py, rule 2)
+    assert s["targets_resprayed"] <= sum(r["taken_over"] for r in s["per_robot"]), \
+        s["targets_resprayed"]
     assert s["complete"] and s["makespan_s"] is not None
     for r in s["per_robot"]:
         assert r["time_s"] is not None, r

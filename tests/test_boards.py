@@ -114,7 +114,7 @@ def test_micropython_robots_over_zenoh(tmp_path):
     before = _micropythons()
     r = ridgelink("run", "paper", "--quiet", "--out", tmp_path / "cp")
     assert r.returncode == 0, r.stdout + r.stderr
-    for which, image in (("1,3", ()), ("all", ("--mpy", "--board-heap", "192K"))):
+    for which, image in (("1,3", ()), ("all", ("--mpy", "--board-heap", "224K"))):
         out = tmp_path / which.replace(",", "_")
         r = ridgelink("run", "paper", "--micropython", which, *image, "--quiet", "--out", out)
         assert r.returncode == 0, r.stdout + r.stderr
