@@ -30,6 +30,9 @@ could contest it is known to have heard it):
     bit  4       echo: the next two parts are set
     bits 5..12   echo_robot: a robot whose posted claim I heard
     bits 13..28  echo_seq: the seq of its last frame I took
+                 (echo_robot = the sender itself: not an echo but a note,
+                 echo_seq then a robot it took over and hears again;
+                 firmware/takeover.py, rule 2)
     bit  29      yields: my held claim yields to held ones it overlaps (I
                  stop on the lane short of their cells until they are
                  released; see firmware/claims.py)
