@@ -35,7 +35,7 @@ on the firmware object (as firmware/avoid.py does) and allocate nothing.
 from firmware.avoid import outranks
 from firmware.itinerary import DONE
 from firmware.fixed import hypot, scale
-from firmware.plan import WP_ENTRY, WP_GARAGE, side_of, lane_s, quarter_turns
+from firmware.plan import WP_ENTRY, WP_GARAGE, WP_SPRAY, side_of, lane_s, quarter_turns
 
 _MAX_CELL = 255
 
@@ -118,7 +118,7 @@ def way(fw, i):
         _take(fw, i)
         k = fw.wk[i]
         if k == WP_ENTRY:
-            _end(fw, fw.gate + fw.first_mm)
+            _end(fw, fw.gate + _hold_ups(fw, i))
             fw.me.into = 1
             fw.me.dside = side_of(fw.plm, fw.ws[i])
             return fw.wr[i]
@@ -130,6 +130,24 @@ def way(fw, i):
     fw.me.into = 0
     fw.me.dside = side_of(fw.plm, fw.gs)
     return 0
+
+
+def _hold_ups(fw, i):
+    # the margin for hold-ups on a way that ends at row entry i: the news
+    # about me (twice the delay designed for), and a spray if my first one
+    # in the row is short of its gate (then I spray on the claimed way;
+    # a spray beyond the gate is in my siding and holds up nobody)
+    k = i + 1
+    if k < len(fw.wk) and fw.wk[k] == WP_SPRAY and _short_of_gate(fw, fw.ws[i], fw.ws[k]):
+        return fw.first_mm
+    return fw.news_mm
+
+
+def _short_of_gate(fw, entry, s):
+    # a point at s in a row entered at s = entry lies short of its gate
+    if side_of(fw.plm, entry) == 0:
+        return s < fw.gate
+    return s > fw.plm.length - fw.gate
 
 
 def _home_leg(fw, i):

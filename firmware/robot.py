@@ -281,7 +281,8 @@ class Firmware:
         self.blockers = []          # robots whose dead bodies made me give targets up
         self.way_mm = 0             # my claimed way into my next siding, with margins (claims.way)
         # a claim that I am through before a peer can get there does not
-        # wait for it: margin for hold-ups on a way into a row (claims._first)
+        # wait for it: margin for hold-ups on a way into a row whose first
+        # spray is short of its gate (claims._first)
         self.first_mm = c.speed * (c.spray_ms + 2 * c.max_delay_ms) // 1000
         # the drive a quarter turn in place costs (a body whose turn time
         # is not configured is taken to turn at 90 deg/s)
