@@ -161,12 +161,13 @@ def _to_tell(fw):
     j = fw.note_i
     for _ in range(p.n):
         j = j + 1 if j + 1 < p.n else 0
-        if _told_of(fw, p.its[j]) and _alive(fw, j):
+        if _owed_a_note(fw, p.its[j]) and _alive(fw, j):
             return j
     return -1
 
 
-def _told_of(fw, it):
+def _owed_a_note(fw, it):
+    # a robot I took over, not home and done
     r = it.robot
     return fw.taken[r >> 3] & (1 << (r & 7)) and it.state != DONE
 
@@ -179,33 +180,36 @@ def take(fw, r):
     fw.took = 1
     who = [q for q in _heard(fw) if q != r]     # (never itself: it may be back)
     who.append(fw.cfg.robot)
-    return _split(fw, r, who)
+    return _split(fw, _left(fw, r), who)
 
 
 def give(fw):
     """Rule 2: a robot I hear took me over: my targets not sprayed are split
     among the robots I hear (not me), as rule 1 split them. -> how many
     (-1: I hear nobody now; told again, I give them then)."""
-    me = fw.cfg.robot
     who = _heard(fw)
     if not who:
         return -1
-    n = sum(1 for m in range(len(fw.mrow)) if fw.resp[m] == me and not seen(fw, m))
-    _split(fw, me, who)
-    return n
+    left = _left(fw, fw.cfg.robot)
+    _split(fw, left, who)
+    return len(left)
 
 
 def _heard(fw):
     return [fw.peers.its[i].robot for i in range(fw.peers.n) if _alive(fw, i)]
 
 
-def _split(fw, r, who):
-    # r's targets not known sprayed, rows in order, along each row by s:
-    # contiguous blocks of ~equal counts, one per robot of `who` in id order
-    # -> how many came to me
-    who.sort()
+def _left(fw, r):
+    # r's targets not known sprayed: rows in order, along each row by s
     left = [m for m in range(len(fw.mrow)) if fw.resp[m] == r and not seen(fw, m)]
     left.sort(key=lambda m: (fw.mrow[m], fw.m_s[m], m))
+    return left
+
+
+def _split(fw, left, who):
+    # `left` into contiguous blocks of ~equal counts, one per robot of
+    # `who` in id order -> how many came to me
+    who.sort()
     n = len(left)
     mine = 0
     for k in range(n):

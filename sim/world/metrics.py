@@ -153,18 +153,19 @@ class Metrics:
                 else:
                     self._spray_target[i] = key
                     self._spray_count[i] = 1
-                if self._spray_count[i] >= self.spray_ticks and again:
+                if self._spray_count[i] < self.spray_ticks:
+                    continue
+                # a whole spray run
+                self._spray_target[i] = -1
+                self._spray_count[i] = 0
+                if again:
                     self.resprayed[m] += 1
-                    self._spray_target[i] = -1
-                    self._spray_count[i] = 0
-                elif self._spray_count[i] >= self.spray_ticks:
-                    self.sprayed[m] = True
-                    self.sprayed_by[m] = i
-                    self._spray_target[i] = -1
-                    self._spray_count[i] = 0
-                    events.append({"t_ms": t_ms, "type": "spray", "robot": i, "target": m,
-                                   "x": round(float(self.targets[m, 0]), 3),
-                                   "y": round(float(self.targets[m, 1]), 3)})
+                    continue
+                self.sprayed[m] = True
+                self.sprayed_by[m] = i
+                events.append({"t_ms": t_ms, "type": "spray", "robot": i, "target": m,
+                               "x": round(float(self.targets[m, 0]), 3),
+                               "y": round(float(self.targets[m, 1]), 3)})
 
         # -- homecoming -------------------------------------------------------
         gd = np.hypot(*(pos - self.garages).T)
