@@ -11,7 +11,11 @@ ONE = 1 << Q
 
 def mulq(a, q):
     # round(a * q / 2**20) for |a| < 2**27 and |q| <= 2**20, exact, with every
-    # intermediate below 2**30: a is split into 9-bit chunks (hi, mid, lo).
+    # intermediate within 2**30: a is split into 9-bit chunks (hi, mid, lo);
+    # within 2**19 (524 m, a field's size) the hi chunk is 0 and is skipped.
+    if -523776 <= a < 523776:            # (a >> 9) * q stays within 2**30
+        h = (a >> 9) * q
+        return (h >> 11) + ((((h & 2047) << 9) + (a & 511) * q + 524288) >> 20)
     h = (a >> 18) * q
     m = ((a >> 9) & 511) * q
     return (h >> 2) + (m >> 11) + ((((h & 3) << 18) + ((m & 2047) << 9)

@@ -28,6 +28,7 @@ except ImportError:
 
 
 _LINE = const(100)        # longest sentence kept, without '$' and CR LF
+_FIELDS = const(16)       # commas noted per sentence (RMC's mode ends at the 13th)
 _MIN_DEG = const(600000000)   # min7 units per degree
 _M20 = const(0xFFFFF)
 _HALF20 = const(0x80000)
@@ -64,19 +65,24 @@ class NmeaReader:
     """
 
     def __init__(self):
-        self._ln = bytearray(_LINE)
-        self._n = -1          # bytes stored of the current sentence; -1: hunting for '$'
-        self._e = 0           # index of '*' in the current sentence
+        self._ln = bytearray(_LINE)   # a sentence cut off by the end of a read
+        self._n = -1          # bytes kept in _ln; -1: none (hunting for '$')
+        self._b = self._ln    # the buffer the current sentence is parsed in
+        self._cp = [0] * _FIELDS  # where its commas are
         self._commas = 0      # fields after the sentence id
-        self._p = 0           # field cursor: start of the next field
-        self._s = 0           # current field is _ln[_s:_f]
+        self._e = 0           # index of its '*'
+        self._ci = 0          # field cursor: the comma that starts the next field
+        self._x = 0           # xor of the bytes _scan went over
+        self._s = 0           # current field is _b[_s:_f]
         self._f = 0
         self._m7 = 0          # minutes out of _angle
+        self._i = 0           # where _int stopped
         self._t = -1          # pending values of the sentence being parsed
         self._la = 0
         self._lam = 0
         self._lo = 0
         self._lom = 0
+        self._got = False
         self.lat_deg = 0
         self.lat_min7 = 0
         self.lon_deg = 0
@@ -101,98 +107,151 @@ class NmeaReader:
         """Consume buf[0:n]; True if at least one new fix was parsed."""
         if n > len(buf):
             n = len(buf)
-        got = False
-        ln = self._ln
-        k = self._n           # bytes kept of the current sentence, -1: hunting for '$'
+        self._got = False
         i = 0
-        while i < n:          # one loop, no call per byte: this runs for every UART byte
-            c = buf[i]
-            i += 1
-            if c == 36:                       # '$' always starts over
-                if k >= 0:
-                    self.rejected += 1        # the previous one never ended
-                k = 0
-            elif k < 0:
-                pass                          # noise between sentences
-            elif c == 13 or c == 10:
-                if self._end(k):
-                    got = True
-                k = -1
-            elif c < 32 or c > 126 or k >= _LINE:
-                self.rejected += 1            # binary noise or overlong: drop it
-                k = -1
+        if self._n >= 0:
+            i = self._carry(buf, n)
+        # Sentences are parsed where they lie in buf, in one pass over their
+        # bytes (a receiver's stream is almost all sentences): only one cut
+        # off by the end of the read is copied, to be finished by the next.
+        # (Small functions: MicroPython puts a call frame of more than
+        # about 11 words of locals and stack on the heap.)
+        while i < n:
+            if buf[i] != 36:                  # noise between sentences: hunt for '$'
+                i += 1
+                continue
+            j = self._scan(buf, i + 1, n)
+            if j == n:                        # the read ends inside it: keep it
+                self._keep(buf, i + 1, n)
+                break
+            c = buf[j]
+            if c == 13 or c == 10:
+                self._end(buf, i + 1, j)
+                i = j + 1
             else:
-                ln[k] = c
-                k += 1
-        self._n = k
-        return got
+                self.rejected += 1            # binary noise, overlong, or cut off by a '$'
+                i = j if c == 36 else j + 1
+        return self._got
 
-    def _end(self, n):
-        r = self._check(n)
+    def _scan(self, b, j, n):
+        # Go over b[j:n] up to the first byte that cannot be inside a
+        # sentence (or the 101st), xor-ing the bytes into _x and noting the
+        # commas; -> where it stopped (n: at the end of b).
+        if n > j + _LINE:
+            n = j + _LINE
+        x = 0
+        k = 0
+        while j < n:
+            c = b[j]
+            if c > 44:                        # digits, letters, '.': the most, first
+                if c > 126:
+                    break
+            elif c == 44:
+                if k < _FIELDS:
+                    self._cp[k] = j
+                k += 1
+            elif c < 32 or c == 36:
+                break
+            x ^= c
+            j += 1
+        self._x = x
+        self._commas = k
+        return j
+
+    def _keep(self, buf, s, n):
+        # buf[s:n] into _ln, to be finished by the next read
+        ln = self._ln
+        k = 0
+        while s < n:
+            ln[k] = buf[s]
+            k += 1
+            s += 1
+        self._n = k
+
+    def _carry(self, buf, n):
+        # Finish the sentence kept in _ln from an earlier read, byte by byte
+        # (its end is in this read, or it grows); -> where buf goes on.
+        ln = self._ln
+        k = self._n
+        i = 0
+        while i < n:
+            c = buf[i]
+            if c == 36:                       # '$' starts over: that one never ended
+                self.rejected += 1
+                self._n = -1
+                return i
+            i += 1
+            if c == 13 or c == 10:
+                self._n = -1
+                self._scan(ln, 0, k)
+                self._end(ln, 0, k)
+                return i
+            if c < 32 or c > 126 or k >= _LINE:
+                self.rejected += 1            # binary noise or overlong: drop it
+                self._n = -1
+                return i
+            ln[k] = c
+            k += 1
+        self._n = k
+        return n
+
+    def _end(self, b, s, j):
+        # The sentence b[s:j] (after '$', before CR / LF), _scan-ned.
+        r = self._check(b, s, j)
         if r > 0:
-            ln = self._ln
-            if ln[2] == 71 and ln[3] == 71 and ln[4] == 65:      # GGA
+            if b[s + 2] == 71 and b[s + 3] == 71 and b[s + 4] == 65:      # GGA
                 r = self._gga()
-            elif ln[2] == 82 and ln[3] == 77 and ln[4] == 67:    # RMC
+            elif b[s + 2] == 82 and b[s + 3] == 77 and b[s + 4] == 67:    # RMC
                 r = self._rmc()
             else:
                 r = 0
                 self.ignored += 1
             if r > 0:
                 self.fixes += 1
-                return True
+                self._got = True
+                return
         if r < 0:
             self.rejected += 1
-        return False
 
-    def _check(self, n):
+    def _check(self, b, s, e):
         # 1: checksum good, talker sentence; 0: good checksum, something else; -1: bad
-        ln = self._ln
-        e = n - 3
-        if e < 1 or ln[e] != 42:
+        e -= 3
+        if e < s + 1 or b[e] != 42:
             return -1
-        h = _hex(ln[e + 1])
-        n = _hex(ln[e + 2])
-        if h < 0 or n < 0 or self._xor(e) != (h << 4) + n:
+        h = _hex(b[e + 1])
+        if h < 0:
             return -1
+        c = _hex(b[e + 2])
+        # (_x went over the '*' and the two digits too: xor-ing them again takes them out)
+        if c < 0 or self._x ^ 42 ^ b[e + 1] ^ b[e + 2] != (h << 4) + c:
+            return -1
+        self._b = b
         self._e = e
         # "ttXXX," or a bare "ttXXX" (a GGA / RMC like that lacks its fields)
-        if e < 5 or (ln[5] != 44 and ln[5] != 42) or not _upper(ln[0]) or not _upper(ln[1]):
+        if e < s + 5 or (b[s + 5] != 44 and b[s + 5] != 42) or not _upper(b[s]):
             self.ignored += 1             # checksum fine, not a talker sentence
             return 0
-        self._p = 6
+        if not _upper(b[s + 1]):
+            self.ignored += 1
+            return 0
+        self._ci = 0
         return 1
 
-    def _xor(self, e):
-        # Checksum of _ln[0:e]; counts the commas (fields) into _commas.
-        ln = self._ln
-        x = 0
-        k = 0
-        i = 0
-        while i < e:
-            x ^= ln[i]
-            if ln[i] == 44:
-                k += 1
-            i += 1
-        self._commas = k
-        return x
-
     def _next(self):
-        # Advance to the next field; callers check _commas first, so it exists.
-        p = self._p
-        e = self._e
-        ln = self._ln
-        self._s = p
-        while p < e and ln[p] != 44:
-            p += 1
-        self._f = p
-        self._p = p + 1
+        # Advance to the next field; callers check _commas first, so it
+        # exists (and _FIELDS covers the fields they read).
+        i = self._ci
+        cp = self._cp
+        self._s = cp[i] + 1
+        i += 1
+        self._f = cp[i] if i < self._commas and i < _FIELDS else self._e
+        self._ci = i
 
     def _digits(self, s, e):
-        # Value of the decimal digits _ln[s:e] (1 to 9 of them), else -1.
+        # Value of the decimal digits _b[s:e] (1 to 9 of them), else -1.
         if e <= s or e - s > 9:
             return -1
-        ln = self._ln
+        ln = self._b
         v = 0
         while s < e:
             c = ln[s] - 48
@@ -202,14 +261,19 @@ class NmeaReader:
             s += 1
         return v
 
-    def _dot(self):
-        # Index of '.' in the current field, or its end.
-        ln = self._ln
-        i = self._s
-        e = self._f
-        while i < e and ln[i] != 46:
-            i += 1
-        return i
+    def _int(self, s, e):
+        # Value of the decimal digits from s up to the first other byte or e
+        # (e - s <= 9 keeps it a small int); where it stopped goes in _i.
+        b = self._b
+        v = 0
+        while s < e:
+            c = b[s] - 48
+            if c < 0 or c > 9:
+                break
+            v = v * 10 + c
+            s += 1
+        self._i = s
+        return v
 
     def _frac(self, d, places):
         # Decimals after the '.' at d, as an int of `places` digits (truncated).
@@ -217,29 +281,45 @@ class NmeaReader:
         k = e - d - 1
         if k <= 0:
             return 0                      # no '.', or a bare trailing '.'
-        v = self._digits(d + 1, e)
-        if v < 0:
+        if k > 9:
+            return -1
+        v = self._int(d + 1, e)
+        if self._i < e:
             return -1
         if k <= places:
             return v * _P10[places - k]
         return v // _P10[k - places]
 
+    def _whole(self, lo, hi):
+        # The current field's digits before its '.' (or its end), when there
+        # are lo..hi of them and only a '.' follows; else -1. Its '.' (or
+        # end) goes in _i.
+        s = self._s
+        e = s + hi + 1                    # (one digit too many is looked at)
+        if e > self._f:
+            e = self._f
+        v = self._int(s, e)
+        s = self._i - s                   # digits read
+        if s < lo or s > hi:
+            return -1
+        if self._i < self._f and self._b[self._i] != 46:
+            return -1
+        return v
+
     def _angle(self):
         # Current field as [D]DDMM.m: degrees returned, min7 in _m7.
         # -2: empty field, -1: malformed. _deg range-checks the result.
-        s = self._s
-        if s == self._f:
+        if self._s == self._f:
             return -2
-        d = self._dot()
-        if d - s < 3 or d - s > 5 or self._f - d > 9:   # 1-3 deg digits, <= 8 decimals
+        v = self._whole(3, 5)             # 1-3 degree digits and two of minutes
+        if v < 0 or self._f - self._i > 9:    # <= 8 decimals
             return -1
-        m = self._dd(d - 2, 59)
-        s = self._digits(s, d - 2)
-        d = self._frac(d, 8)
-        if m < 0 or d < 0:
+        m = v % 100
+        d = self._frac(self._i, 8)
+        if m > 59 or d < 0:
             return -1
         self._m7 = m * 10000000 + (d + 5) // 10
-        return s
+        return v // 100
 
     def _deg(self, deg, top):
         # Degrees within 0..top (exactly top only with zero minutes), after
@@ -253,20 +333,13 @@ class NmeaReader:
             return -1
         return deg
 
-    def _dd(self, s, top):
-        # Two digits at s, 0..top, else -1.
-        v = self._digits(s, s + 2)
-        if v > top:
-            return -1
-        return v
-
     def _hemi(self, pos, neg):
         # Current field as a hemisphere letter: 1, -1, 0 when empty, -2 bad.
         s = self._s
         e = self._f
         if s == e:
             return 0
-        c = self._ln[s]
+        c = self._b[s]
         if e - s != 1:
             return -2
         if c == pos:
@@ -307,17 +380,17 @@ class NmeaReader:
     def _time(self):
         # Next field as hhmmss[.sss] into _t (-1 if empty); -1 if malformed.
         self._next()
-        s = self._s
-        if s == self._f:
+        if self._s == self._f:
             self._t = -1
             return 0
-        if self._dot() - s != 6:
+        v = self._whole(6, 6)
+        if v < 0:
             return -1
-        h = self._dd(s, 23)
-        m = self._dd(s + 2, 59)
-        c = self._dd(s + 4, 60)           # 60: leap second
-        s = self._frac(s + 6, 3)
-        if h < 0 or m < 0 or c < 0 or s < 0:
+        h = v // 10000
+        m = v // 100 % 100
+        c = v % 100
+        s = self._frac(self._i, 3)
+        if h > 23 or m > 59 or c > 60 or s < 0:     # 60: leap second
             return -1
         self._t = ((h * 60 + m) * 60 + c) * 1000 + s
         return 0
@@ -376,16 +449,14 @@ class NmeaReader:
         # RMC mode indicator -> quality; -1 if absent or empty, -2 malformed.
         if self._commas < 12:
             return -1
-        i = 0
-        while i < 6:                      # skip speed .. magvar E/W
-            self._next()
-            i += 1
+        self._ci += 5                     # skip speed .. magvar E/W
+        self._next()
         s = self._s
         if s == self._f:
             return -1
         if self._f - s != 1:
             return -2
-        s = self._ln[s]
+        s = self._b[s]
         if s == 82:                       # R: RTK fixed
             return 4
         if s == 70:                       # F: RTK float

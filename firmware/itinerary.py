@@ -364,24 +364,6 @@ def _read_tagged(buf, n, i, k):
     return i + w + 1
 
 
-def _read(buf, n, i, k):
-    # Element k at buf[i] (i < n) into _vals[k]; next index, or 0 if bad.
-    t = buf[i]
-    if 0 <= t < 0x80:
-        _vals[k] = t
-        i += 1
-    elif 0xe0 <= t <= 0xff:
-        _vals[k] = t - 256
-        i += 1
-    else:
-        i = _read_tagged(buf, n, i, k)
-        if i == 0:
-            return 0
-    if _LO[k] <= _vals[k] <= _HI[k]:
-        return i
-    return 0
-
-
 def _buf_ok(buf, n):
     if type(n) is not int or n < 1 or n > MAX_FRAME:
         return False
@@ -438,15 +420,30 @@ def _decode_memo(buf, n, it):
 
 def _parse(buf, end):
     # The 14 values into _vals; they must end exactly at `end`, where the
-    # CRC's tag is. (A separate function: one more local in decode_into
-    # would make MicroPython heap-allocate its call frame.)
+    # CRC's tag is. (Not in decode_into: more locals there would make
+    # MicroPython heap-allocate its call frame. One loop, the fixints
+    # inline: most values are small, and a call per value costs more than
+    # reading it.)
     i = 1
-    for k in range(_N):
+    k = 0
+    while k < _N:
         if i >= end:
             return False
-        i = _read(buf, end, i, k)
-        if i == 0:
+        v = buf[i]
+        if 0 <= v < 0x80:
+            i += 1
+        elif 0xe0 <= v <= 0xff:
+            v -= 256
+            i += 1
+        else:
+            i = _read_tagged(buf, end, i, k)
+            if i == 0:
+                return False
+            v = _vals[k]
+        if v < _LO[k] or v > _HI[k]:
             return False
+        _vals[k] = v
+        k += 1
     return i == end
 
 

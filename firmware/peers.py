@@ -59,7 +59,8 @@ class PeerTable:
         self.timeout = timeout                       # ms; None: seq order only
         self.range = range_mm                        # the radio's range (0: unlimited)
         self.edge = edge_mm
-        self.far = [0] * size                        # my distance to it when last heard (mm)
+        self.fs = [0] * size                         # where I was when it was last heard
+        self.ft = [0] * size                         # (field mm)
         self.n = 0                                   # slots in use (0..n-1)
         self.its = [Itinerary() for _ in range(size)]
         self.heard = [0] * size                      # ms of the last frame
@@ -73,11 +74,17 @@ class PeerTable:
         self.evicted = 0                             # far peers replaced by nearer ones
         self.old = 0                                 # duplicate / out-of-order frames
         self.last = -1                               # slot of the last frame update stored
+        self.slot_of = bytearray(256)                # robot id -> its slot + 1 (0: none)
+        # The farthest peer kept, while the table is full (newcomers are
+        # measured against it): found again only when I have moved, or it
+        # came nearer; a peer that moved farther than it takes its place.
+        self._fk = -1                                # its slot (-1: to be found)
+        self._fd = 0                                 # its Chebyshev distance
+        self._fms = self._fmt = 0                    # where I was then
 
     def find(self, robot):
-        for i in range(self.n):
-            if self.its[i].robot == robot:
-                return i
+        if 0 <= robot < 256:
+            return self.slot_of[robot] - 1
         return -1
 
     def update(self, it, now, plm, lag=0):
@@ -89,9 +96,16 @@ class PeerTable:
             i = self._slot(it, plm)
             if i < 0:
                 return False
+            self.ts[i] = plm.s_of(it.tx, it.ty)
+            self.tt[i] = plm.t_of(it.tx, it.ty)
         elif not _newer(it.seq, self.its[i].seq) and not self._restarted(i, now):
             self.old += 1
             return False
+        elif self.its[i].tx != it.tx or self.its[i].ty != it.ty:
+            # (the point it drives to changes a few times per row: most
+            # frames need only their position mapped)
+            self.ts[i] = plm.s_of(it.tx, it.ty)
+            self.tt[i] = plm.t_of(it.tx, it.ty)
         self.last = i
         self.its[i].copy_from(it)
         self._echoed(i, it)
@@ -99,10 +113,23 @@ class PeerTable:
         self.lag[i] = lag
         self.s[i] = plm.s_of(it.x, it.y)
         self.t[i] = plm.t_of(it.x, it.y)
-        self.far[i] = hypot(self.s[i] - self.ms, self.t[i] - self.mt)
-        self.ts[i] = plm.s_of(it.tx, it.ty)
-        self.tt[i] = plm.t_of(it.tx, it.ty)
+        self.fs[i] = self.ms
+        self.ft[i] = self.mt
+        if self._fk >= 0:
+            self._moved(i)
         return True
+
+    def _moved(self, i):
+        # peer i's position changed: keep the farthest one known
+        d = self.cheb(i)
+        if i == self._fk:
+            if d < self._fd:
+                self._fk = -1
+            else:
+                self._fd = d
+        elif d > self._fd or (d == self._fd and i < self._fk):
+            self._fk = i
+            self._fd = d
 
     def body(self, rec, o, plm, heard):
         """Put a silent robot in the table as a robot's record kept it (at
@@ -113,17 +140,19 @@ class PeerTable:
             return -1
         i = self.n
         self.n += 1
+        self._fk = -1
         it = self.its[i]
         it.robot = rec[o]
+        self.slot_of[rec[o]] = i + 1
         it.seq = it.state = it.sides = it.held = it.jc = it.jl = 0
         it.x = get32(rec, o + 1)
         it.y = get32(rec, o + 5)
         it.tx = get32(rec, o + 9)
         it.ty = get32(rec, o + 13)
         self.heard[i] = heard
-        self.lag[i] = self.far[i] = self.acked[i] = 0
-        self.s[i] = plm.s_of(it.x, it.y)
-        self.t[i] = plm.t_of(it.x, it.y)
+        self.lag[i] = self.acked[i] = 0
+        self.s[i] = self.fs[i] = plm.s_of(it.x, it.y)
+        self.t[i] = self.ft[i] = plm.t_of(it.x, it.y)
         self.ts[i] = plm.s_of(it.tx, it.ty)
         self.tt[i] = plm.t_of(it.tx, it.ty)
         return i
@@ -137,7 +166,9 @@ class PeerTable:
         # a slot for a robot not in the table, or -1
         if self.n < self.size:
             self.n += 1
+            self._fk = -1
             self.acked[self.n - 1] = 0
+            self.slot_of[it.robot] = self.n
             return self.n - 1
         i = self._farthest(_cheb(plm.s_of(it.x, it.y) - self.ms, plm.t_of(it.x, it.y) - self.mt))
         if i < 0:
@@ -145,18 +176,29 @@ class PeerTable:
         else:
             self.evicted += 1
             self.acked[i] = 0
+            self.slot_of[self.its[i].robot] = 0
+            self.slot_of[it.robot] = i + 1
         return i
 
     def _farthest(self, far):
-        # slot of the peer farthest from me (Chebyshev mm), if farther than
-        # `far`; else -1
+        # slot of the peer farthest from me (Chebyshev mm; the first such
+        # slot), if farther than `far`; else -1
+        if self._fk < 0 or self._fms != self.ms or self._fmt != self.mt:
+            self._find_farthest()
+        return self._fk if self._fd > far else -1
+
+    def _find_farthest(self):
         k = -1
+        far = -1
         for i in range(self.n):
             d = self.cheb(i)
             if d > far:
                 far = d
                 k = i
-        return k
+        self._fk = k
+        self._fd = far
+        self._fms = self.ms
+        self._fmt = self.mt
 
     def cheb(self, i):
         """Chebyshev distance (mm) from me to peer i's last position."""
@@ -182,8 +224,9 @@ class PeerTable:
         out of range (alive: its last position and claim are not kept). A
         peer that falls silent well within range keeps both: it may be dead
         there, or cut off."""
-        return (self.range > 0 and self.far[i] >= self.range - self.edge
-                and age(now, self.heard[i]) > self.timeout)
+        return (self.range > 0 and age(now, self.heard[i]) > self.timeout
+                and hypot(self.s[i] - self.fs[i], self.t[i] - self.ft[i])
+                >= self.range - self.edge)
 
     def post(self, seq):
         """A new claim of mine, first sent with `seq`: nobody has heard it."""

@@ -303,6 +303,7 @@ class Firmware:
         self.wait_since = 0
         self.claim_since = 0        # when my pending claim was posted
         self.tod = -1               # GNSS time of day of the last fix (ms)
+        self.tm_rx = 0              # _tm() while the radio is read (one tick)
         self.gs = self.plm.s_of(c.garage[0], c.garage[1])
         self.gt = self.plm.t_of(c.garage[0], c.garage[1])
         # position (world and field mm) and fix
@@ -844,6 +845,7 @@ class Firmware:
         c = self.counters
         self.peers.ms = self.s
         self.peers.mt = self.t
+        self.tm_rx = self._tm()
         for _ in range(_RX_PER_TICK):
             n = self.hal.radio.recv_into(self.rxbuf)
             if not n:
@@ -876,7 +878,7 @@ class Firmware:
         # sender's clock looks ahead of mine
         if self.tod < 0 or not self.rx.tm:
             return 0
-        d = (self._tm() - self.rx.tm) & 255
+        d = (self.tm_rx - self.rx.tm) & 255
         return 0 if d >= 128 else 20 * d
 
     def _fix_ok(self):

@@ -69,6 +69,12 @@ def test_firmware_tick_section(quick):
         assert f["peers"] == c["peers"] and f["mismatches"] == 0, f
         _positive(f["per_tick"], "fuel")
         _positive(f["hal_per_tick"], "hal fuel")
+        parts = f["parts_per_tick"]
+        for k in ("gnss", "radio"):
+            _positive(parts[k], k)
+        # the parts add up to the tick (each is a difference of replays)
+        assert parts["gnss"] + parts["radio"] + parts["rest"] <= f["per_tick"] + 2, f
+        assert parts["gnss"] + parts["radio"] + parts["rest"] >= f["per_tick"] - 2, f
         assert f["heap_start_bytes"] > 1000 and f["heap_growth_bytes"] >= 0, f
     f3, f15 = (c["fuel"]["per_tick"] for c in ft["cases"])
     assert f15 > f3                                  # every peer's frame is work

@@ -388,6 +388,11 @@ def table(res):
                      ", ".join("%.2f M" % (c["fuel"]["hal_per_tick"] / 1e6) for c in fu),
                      "/".join(str(c["fuel"]["heap_start_bytes"]) for c in fu),
                      "/".join(str(c["fuel"]["heap_growth_bytes"]) for c in fu)))
+        L.append("fuel per tick in parts (measured apart): " + "; ".join(
+            "%d peers: GNSS %.2f M, radio %.2f M, rest %.2f M" % (
+                c["peers"], c["fuel"]["parts_per_tick"]["gnss"] / 1e6,
+                c["fuel"]["parts_per_tick"]["radio"] / 1e6,
+                c["fuel"]["parts_per_tick"]["rest"] / 1e6) for c in fu))
     for c in ft["cases"]:
         if "error" in c.get("fuel", {}):
             L.append("fuel, %d peers: %s" % (c["peers"], c["fuel"]["error"]))

@@ -10,7 +10,9 @@ first W and the first W + N ticks. The firmware's logic costs
 
     ((tick(W+N) - tick(W)) - (hal(W+N) - hal(W))) / N
 
-per tick: start-up, imports and the HAL's own copying cancel out. Fuel is
+per tick: start-up, imports and the HAL's own copying cancel out. Four
+more replays run only the tick's GNSS part, and its GNSS and radio parts,
+to split the tick into NMEA, received frames and the rest. Fuel is
 a count, not a time: the same code and inputs give the same number on any
 machine, so it can be compared across commits and against a budget.
 """
@@ -90,19 +92,26 @@ def fuel(rec, window=WINDOW):
     try:
         board_image.build(tmp, _MODULES)
         _window(rec, tmp / "rec", w + n)
-        got = {(mode, t): _guest(tmp, mode, t) for mode in (1, 0) for t in (w, w + n)}
+        got = {(mode, t): _guest(tmp, mode, t) for mode in (1, 0, 2, 3) for t in (w, w + n)}
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     if got[(1, w + n)][1]["ticks"] != w + n:
         raise FuelError("the recording has %d ticks, fewer than %d"
                         % (got[(1, w + n)][1]["ticks"], w + n))
-    tick = got[(1, w + n)][0] - got[(1, w)][0]
-    hal = got[(0, w + n)][0] - got[(0, w)][0]
+    def window(mode):
+        return got[(mode, w + n)][0] - got[(mode, w)][0]
+
+    tick, hal, gnss, radio = window(1), window(0), window(2), window(3)
     last = got[(1, w + n)][1]
     return {
         "window": [w, n],
         "per_tick": (tick - hal) // n,
         "hal_per_tick": hal // n,
+        # the tick's parts measured apart (fuelbench.py modes 2 and 3): NMEA
+        # and the fix's mapping; the frames received; the rest (control,
+        # the frame sent)
+        "parts_per_tick": {"gnss": (gnss - hal) // n, "radio": (radio - gnss) // n,
+                           "rest": (tick - radio) // n},
         "mismatches": last["mismatches"],
         "peers": last["peers"],
         # the firmware object with its HAL after start, and what the ticks

@@ -9,6 +9,9 @@
 #   MODE=1: the recorded inputs fed to the HAL and the firmware ticked
 #   MODE=0: the same inputs fed and read out of the HAL as a tick reads them
 #           (the HAL's own copying), no tick
+#   MODE=2: only the tick's GNSS part (its radio frames read out as in 0)
+#   MODE=3: only its GNSS and radio parts (the pieces of a tick, measured
+#           apart: no control, so the robot stays where it starts)
 # for the first TICKS ticks. Fuel(MODE 1) - fuel(MODE 0) over a window of
 # ticks is what the firmware's logic costs. Everything is read in place
 # (the collector stays off: the WASI build must not collect inside a
@@ -62,15 +65,26 @@ def _tick(mode, hal, fw, blob, ix, o):
     hal.gnss.feed(blob, get32(ix, o + 16), get32(ix, o + 20))
     f = get32(ix, o + 24)
     hal.radio.due(f, f + get32(ix, o + 28))
-    if not mode:
-        hal.gnss.read_into(fw.nmea)
-        while hal.radio.recv_into(fw.rxbuf):
-            pass
-        return 0
+    if mode != 1:
+        return _part(mode, hal, fw, get32(ix, o))
     fw.tick(get32(ix, o))
     m = hal.motors
     if m.vx != get32(ix, o + 4) or m.vy != get32(ix, o + 8) or m.spray != get32(ix, o + 12):
         return 1
+    return 0
+
+
+def _part(mode, hal, fw, now):
+    if mode == 0:
+        hal.gnss.read_into(fw.nmea)
+    else:
+        fw.now = now
+        fw._read_gnss()
+    if mode == 3:
+        fw._read_radio()
+    else:
+        while hal.radio.recv_into(fw.rxbuf):
+            pass
     return 0
 
 

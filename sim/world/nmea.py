@@ -37,8 +37,8 @@ def to_latlon(origin_lat, origin_lon, x_m, y_m):
 def checksum(body):
     """XOR of the characters between '$' and '*'."""
     x = 0
-    for c in body:
-        x ^= ord(c)
+    for c in body.encode():
+        x ^= c
     return x
 
 

@@ -104,6 +104,52 @@ def test_a_full_table_keeps_the_nearest():
     assert t.update(_peer(5, 12000), 300, plm) and t.find(4) < 0
 
 
+def _brute_farthest(t, far):
+    # the table's rule written out: the first slot of the farthest peer
+    # (Chebyshev, from me), if farther than `far`
+    k = -1
+    for i in range(t.n):
+        d = max(abs(t.s[i] - t.ms), abs(t.t[i] - t.mt))
+        if d > far:
+            far = d
+            k = i
+    return k
+
+
+def test_a_full_table_tracks_its_farthest_peer_exactly():
+    # The table remembers its farthest peer between frames (found again
+    # only when I moved or it came nearer): against the rule written out,
+    # over frames of 12 robots at moving places (ties included) into 5 slots.
+    plm = paper_map()
+    t = PeerTable(5, 1000)
+    t.ms = t.mt = 0
+    kept = []                       # the robots a table by the rule keeps
+    seed = 99
+    seqs = [0] * 12
+    for k in range(3000):
+        seed = (seed * 75 + 74) % 65537
+        r = seed % 12
+        seqs[r] += 1
+        if k % 97 == 0:
+            t.ms = (seed % 7) * 1500          # I move now and then
+        p = _peer(r, (seed >> 4) % 9 * 1000, seq=seqs[r])
+        p.y = y(1 + (seed >> 8) % 5)
+        if r not in kept:
+            d = max(abs(plm.s_of(p.x, p.y) - t.ms), abs(plm.t_of(p.x, p.y) - t.mt))
+            if len(kept) < 5:
+                kept.append(r)
+            else:
+                i = _brute_farthest(t, d)
+                if i >= 0:
+                    kept[kept.index(t.its[i].robot)] = r
+        t.update(p, k, plm)
+        assert sorted(kept) == sorted(t.its[i].robot for i in range(t.n)), k
+        for i in range(t.n):
+            assert t.find(t.its[i].robot) == i
+        assert t.crowd() == (0x3fffffff if t.n < 5 else t.cheb(_brute_farthest(t, -1))), k
+    assert t.evicted > 100 and t.dropped > 100
+
+
 def test_silent_at_the_edge_of_range_has_left():
     plm = paper_map()
     t = PeerTable(4, 1000, 4000, 800)

@@ -95,6 +95,10 @@ def test_fixed_point_helpers():
     assert mulq(-1000, 1 << 19) == -500
     assert mulq((1 << 27) - 1, -(1 << 20)) == -((1 << 27) - 1)
     assert mulq(3, 349525) == 1              # 3 * 1/3, rounded
+    # exact on both sides of the short path's edge (|a| < 523776)
+    for a in (523775, 523776, 523777, -523775, -523776, -523777, 524287, -524288):
+        for q in (1 << 20, -(1 << 20), 349525, -777777, 1):
+            assert mulq(a, q) == (a * q + (1 << 19)) >> 20, (a, q)
     assert isqrt(0) == 0 and isqrt(15) == 3 and isqrt(16) == 4
     assert isqrt((1 << 30) - 1) == 32767
     assert hypot(3000, 4000) == 5000
