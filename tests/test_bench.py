@@ -69,12 +69,7 @@ def test_firmware_tick_section(quick):
         assert f["peers"] == c["peers"] and f["mismatches"] == 0, f
         _positive(f["per_tick"], "fuel")
         _positive(f["hal_per_tick"], "hal fuel")
-        parts = f["parts_per_tick"]
-        for k in ("gnss", "radio"):
-            _positive(parts[k], k)
-        # the parts add up to the tick (each is a difference of replays)
-        assert parts["gnss"] + parts["radio"] + parts["rest"] <= f["per_tick"] + 2, f
-        assert parts["gnss"] + parts["radio"] + parts["rest"] >= f["per_tick"] - 2, f
+        assert "parts_per_tick" not in f                 # (the full bench's)
         assert f["heap_start_bytes"] > 1000 and f["heap_growth_bytes"] >= 0, f
     f3, f15 = (c["fuel"]["per_tick"] for c in ft["cases"])
     assert f15 > f3                                  # every peer's frame is work
@@ -140,3 +135,19 @@ def test_unwritable_out_is_one_line(tmp_path):
     assert r.returncode != 0
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "bench --out" in lines[0], r.stderr
+
+
+def test_fuel_in_parts(tmp_path):
+    # The full bench splits the tick's fuel into its GNSS part, its radio
+    # part and the rest, each replayed apart: here on a short recording.
+    from sim.studies import bench, fuel
+    bench.record(4, 70, str(tmp_path / "rec"))
+    f = fuel.fuel(tmp_path / "rec", window=(30, 30), parts=True)
+    assert f["mismatches"] == 0 and f["peers"] == 3, f
+    parts = f["parts_per_tick"]
+    for k in ("gnss", "radio", "rest"):
+        _positive(parts[k], k)
+    # the parts add up to the tick (each a difference of replays, rounded down)
+    assert f["per_tick"] - 2 <= parts["gnss"] + parts["radio"] + parts["rest"] <= f["per_tick"] + 2
+    # three peers' frames cost more than nothing, and the fix is read every tick
+    assert parts["radio"] > 100000 and parts["gnss"] > 100000, parts

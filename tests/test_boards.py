@@ -112,7 +112,9 @@ def _micropythons():
 @pytest.mark.slow
 def test_micropython_robots_over_zenoh(tmp_path):
     before = _micropythons()
-    r = ridgelink("run", "paper", "--quiet", "--out", tmp_path / "cp")
+    # (the CPython run in process: a Zenoh run is byte-identical to it,
+    # tests/test_e2e_zenoh.py)
+    r = ridgelink("run", "paper", "--transport", "inproc", "--quiet", "--out", tmp_path / "cp")
     assert r.returncode == 0, r.stdout + r.stderr
     for which, image in (("1,3", ()), ("all", ("--mpy", "--board-heap", "224K"))):
         out = tmp_path / which.replace(",", "_")

@@ -38,9 +38,9 @@ SCENARIO = "paper"
 PEERS = (3, 15)
 SUBJECT = 0                     # the robot whose ticks are timed
 MODES = {
-    "full": {"tick_ticks": 3000, "tick_repeats": 3, "lockstep_robots": (4, 16),
+    "full": {"tick_ticks": 3000, "tick_repeats": 3, "fuel_parts": True, "lockstep_robots": (4, 16),
              "lockstep_ticks": 1000, "realtime_robots": (4, 16, 32), "realtime_s": 20.0},
-    "quick": {"tick_ticks": 1000, "tick_repeats": 2, "lockstep_robots": (4, 8),
+    "quick": {"tick_ticks": 1000, "tick_repeats": 2, "fuel_parts": False, "lockstep_robots": (4, 8),
               "lockstep_ticks": 300, "realtime_robots": (4, 8), "realtime_s": 5.0},
 }
 TICKBENCH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "tickbench.py")
@@ -182,7 +182,7 @@ def firmware_tick(cfg, out):
             case[name] = _tickbench(cmd, env, folder, cfg["tick_repeats"])
         _say("firmware tick, %d peers: fuel on the 32-bit WASI MicroPython" % peers)
         try:
-            case["fuel"] = fuel.fuel(folder)
+            case["fuel"] = fuel.fuel(folder, parts=cfg["fuel_parts"])
         except (fuel.FuelError, ImportError) as e:
             case["fuel"] = {"error": str(e)}
         if "error" in case["cpython"]:
@@ -388,11 +388,13 @@ def table(res):
                      ", ".join("%.2f M" % (c["fuel"]["hal_per_tick"] / 1e6) for c in fu),
                      "/".join(str(c["fuel"]["heap_start_bytes"]) for c in fu),
                      "/".join(str(c["fuel"]["heap_growth_bytes"]) for c in fu)))
+    fp = [c for c in fu if "parts_per_tick" in c["fuel"]]
+    if fp:
         L.append("fuel per tick in parts (measured apart): " + "; ".join(
             "%d peers: GNSS %.2f M, radio %.2f M, rest %.2f M" % (
                 c["peers"], c["fuel"]["parts_per_tick"]["gnss"] / 1e6,
                 c["fuel"]["parts_per_tick"]["radio"] / 1e6,
-                c["fuel"]["parts_per_tick"]["rest"] / 1e6) for c in fu))
+                c["fuel"]["parts_per_tick"]["rest"] / 1e6) for c in fp))
     for c in ft["cases"]:
         if "error" in c.get("fuel", {}):
             L.append("fuel, %d peers: %s" % (c["peers"], c["fuel"]["error"]))

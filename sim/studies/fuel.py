@@ -11,8 +11,9 @@ first W and the first W + N ticks. The firmware's logic costs
     ((tick(W+N) - tick(W)) - (hal(W+N) - hal(W))) / N
 
 per tick: start-up, imports and the HAL's own copying cancel out. Four
-more replays run only the tick's GNSS part, and its GNSS and radio parts,
-to split the tick into NMEA, received frames and the rest. Fuel is
+more replays (the full bench) run only the tick's GNSS part, and its GNSS
+and radio parts, to split the tick into NMEA, received frames and the
+rest. Fuel is
 a count, not a time: the same code and inputs give the same number on any
 machine, so it can be compared across commits and against a budget.
 """
@@ -85,14 +86,16 @@ def _guest(folder, mode, ticks):
     return _FUEL - r.fuel_remaining, {k: int(v) for k, v in d.items()}
 
 
-def fuel(rec, window=WINDOW):
-    """Fuel per tick of the recording in folder rec (dict for bench.json)."""
+def fuel(rec, window=WINDOW, parts=False):
+    """Fuel per tick of the recording in folder rec (dict for bench.json);
+    parts: also the tick's parts, measured apart (four more replays)."""
     w, n = window
     tmp = pathlib.Path(tempfile.mkdtemp(prefix="ridgelink-fuel-"))
     try:
         board_image.build(tmp, _MODULES)
         _window(rec, tmp / "rec", w + n)
-        got = {(mode, t): _guest(tmp, mode, t) for mode in (1, 0, 2, 3) for t in (w, w + n)}
+        modes = (1, 0, 2, 3) if parts else (1, 0)
+        got = {(mode, t): _guest(tmp, mode, t) for mode in modes for t in (w, w + n)}
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     if got[(1, w + n)][1]["ticks"] != w + n:
@@ -101,17 +104,12 @@ def fuel(rec, window=WINDOW):
     def window(mode):
         return got[(mode, w + n)][0] - got[(mode, w)][0]
 
-    tick, hal, gnss, radio = window(1), window(0), window(2), window(3)
+    tick, hal = window(1), window(0)
     last = got[(1, w + n)][1]
-    return {
+    out = {
         "window": [w, n],
         "per_tick": (tick - hal) // n,
         "hal_per_tick": hal // n,
-        # the tick's parts measured apart (fuelbench.py modes 2 and 3): NMEA
-        # and the fix's mapping; the frames received; the rest (control,
-        # the frame sent)
-        "parts_per_tick": {"gnss": (gnss - hal) // n, "radio": (radio - gnss) // n,
-                           "rest": (tick - radio) // n},
         "mismatches": last["mismatches"],
         "peers": last["peers"],
         # the firmware object with its HAL after start, and what the ticks
@@ -119,6 +117,14 @@ def fuel(rec, window=WINDOW):
         "heap_start_bytes": last["heap_start"] - last["heap0"],
         "heap_growth_bytes": last["heap_end"] - last["heap_start"],
     }
+    if parts:
+        # the tick's parts measured apart (fuelbench.py modes 2 and 3): NMEA
+        # and the fix's mapping; the frames received; the rest (control,
+        # the frame sent)
+        gnss, radio = window(2), window(3)
+        out["parts_per_tick"] = {"gnss": (gnss - hal) // n, "radio": (radio - gnss) // n,
+                                 "rest": (tick - radio) // n}
+    return out
 
 
 def image_sizes(archs=("xtensawin", "armv6m", "armv7m")):
