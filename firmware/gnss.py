@@ -247,20 +247,6 @@ class NmeaReader:
         self._f = cp[i] if i < self._commas and i < _FIELDS else self._e
         self._ci = i
 
-    def _digits(self, s, e):
-        # Value of the decimal digits _b[s:e] (1 to 9 of them), else -1.
-        if e <= s or e - s > 9:
-            return -1
-        ln = self._b
-        v = 0
-        while s < e:
-            c = ln[s] - 48
-            if c < 0 or c > 9:
-                return -1
-            v = v * 10 + c
-            s += 1
-        return v
-
     def _int(self, s, e):
         # Value of the decimal digits from s up to the first other byte or e
         # (e - s <= 9 keeps it a small int); where it stopped goes in _i.
@@ -410,8 +396,10 @@ class NmeaReader:
         if p < 0:
             return -1
         self._next()
-        q = self._digits(self._s, self._f)
-        if q < 0 or self._f - self._s != 1:
+        if self._f - self._s != 1:        # one digit
+            return -1
+        q = self._int(self._s, self._f)
+        if self._i < self._f:
             return -1
         self.sentences += 1
         self.time_ms = self._t

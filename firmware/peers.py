@@ -96,16 +96,14 @@ class PeerTable:
             i = self._slot(it, plm)
             if i < 0:
                 return False
-            self.ts[i] = plm.s_of(it.tx, it.ty)
-            self.tt[i] = plm.t_of(it.tx, it.ty)
+            self._goal(i, it, plm)
         elif not _newer(it.seq, self.its[i].seq) and not self._restarted(i, now):
             self.old += 1
             return False
         elif self.its[i].tx != it.tx or self.its[i].ty != it.ty:
             # (the point it drives to changes a few times per row: most
             # frames need only their position mapped)
-            self.ts[i] = plm.s_of(it.tx, it.ty)
-            self.tt[i] = plm.t_of(it.tx, it.ty)
+            self._goal(i, it, plm)
         self.last = i
         self.its[i].copy_from(it)
         self._echoed(i, it)
@@ -153,9 +151,14 @@ class PeerTable:
         self.lag[i] = self.acked[i] = 0
         self.s[i] = self.fs[i] = plm.s_of(it.x, it.y)
         self.t[i] = self.ft[i] = plm.t_of(it.x, it.y)
+        self.ts[i] = plm.s_of(it.tx, it.ty)     # (not _goal: one call more would
+        self.tt[i] = plm.t_of(it.tx, it.ty)     # put this frame on the heap)
+        return i
+
+    def _goal(self, i, it, plm):
+        # where peer i drives to, in field coordinates
         self.ts[i] = plm.s_of(it.tx, it.ty)
         self.tt[i] = plm.t_of(it.tx, it.ty)
-        return i
 
     def _echoed(self, i, it):
         # its frame echoes my posted claim

@@ -101,10 +101,11 @@ def fuel(rec, window=WINDOW, parts=False):
     if got[(1, w + n)][1]["ticks"] != w + n:
         raise FuelError("the recording has %d ticks, fewer than %d"
                         % (got[(1, w + n)][1]["ticks"], w + n))
-    def window(mode):
+    def spent(mode):
+        # fuel of `mode` over the window's N ticks
         return got[(mode, w + n)][0] - got[(mode, w)][0]
 
-    tick, hal = window(1), window(0)
+    tick, hal = spent(1), spent(0)
     last = got[(1, w + n)][1]
     out = {
         "window": [w, n],
@@ -121,7 +122,7 @@ def fuel(rec, window=WINDOW, parts=False):
         # the tick's parts measured apart (fuelbench.py modes 2 and 3): NMEA
         # and the fix's mapping; the frames received; the rest (control,
         # the frame sent)
-        gnss, radio = window(2), window(3)
+        gnss, radio = spent(2), spent(3)
         out["parts_per_tick"] = {"gnss": (gnss - hal) // n, "radio": (radio - gnss) // n,
                                  "rest": (tick - radio) // n}
     return out
