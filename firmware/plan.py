@@ -205,21 +205,43 @@ def route_ms(wps, s, t, speed, turn_ms):
 
 
 # -- planning from where a rebooted robot stands --------------------------------
+def garage_path(plm, targets, t, first_direction=A_TO_B):
+    """Algorithm 2 for a robot whose garage (or standing place) lies at
+    lateral position `t` (mm): the rows sorted by j and worked from the end
+    of their range nearer to it — descending if the highest row is nearer
+    than the lowest, ascending on a tie. The paper's own plans (Eq. 42-45,
+    garages beside rows 5-10 of its field) do this: robot 1, beside row 10,
+    works rows 15, 9, 6, 4, 3; robots 2-4 ascend from their lowest row.
+    Either way round the robot drives out to one end of the range, across
+    it and back from the other end (only a crossing round the field's end,
+    when it finishes on the far side, can differ); starting at the nearer
+    end gets it into the field sooner."""
+    paths = global_path(plm, targets, first_direction)
+    if paths and 2 * t > plm.row_t(paths[0].row) + plm.row_t(paths[-1].row):
+        return backwards(paths, first_direction)
+    return paths
+
+
+def backwards(paths, first_direction):
+    """The same local paths worked in the opposite row order, directions
+    alternating from `first_direction` (new LocalPath objects)."""
+    out = []
+    d = first_direction
+    for i in range(len(paths) - 1, -1, -1):
+        lp = paths[i]
+        pts = list(lp.targets)
+        if lp.direction != d:
+            pts.reverse()               # ordered along the old direction
+        out.append(LocalPath(lp.row, d, pts))
+        d = 1 - d
+    return out
+
+
 def resume_path(plm, targets, row, first_direction):
     """Algorithm 2 for a robot that starts next to `row` instead of at its
-    garage: as global_path, but the rows are worked from the end of their
-    range nearer to `row` (descending if the highest row left is nearer), so
-    it does not first cross the field to the lowest row."""
-    paths = global_path(plm, targets, first_direction)
-    if paths and row - paths[0].row > paths[-1].row - row:
-        paths.reverse()
-        d = first_direction
-        for lp in paths:
-            if lp.direction != d:
-                lp.direction = d
-                lp.targets.reverse()    # ordered along the old direction
-            d = 1 - d
-    return paths
+    garage: garage_path from that row, so it does not first cross the field
+    to the far end of its rows."""
+    return garage_path(plm, targets, plm.row_t(row), first_direction)
 
 
 def row_exit(plm, targets, row, s, t, direction, lane, back):

@@ -67,8 +67,8 @@ from firmware.itinerary import (Itinerary, encode_into, decode_into, MAX_FRAME,
                                 IN_ROW, SPRAYING, WAITING, DETOUR, HOMING, DONE,
                                 NO_FIX)
 from firmware.peers import PeerTable, age
-from firmware.plan import (A_TO_B, B_TO_A, LocalPath, global_path, defer_row, move_row,
-                           route, route_ms,
+from firmware.plan import (A_TO_B, B_TO_A, LocalPath, defer_row, garage_path,
+                           move_row, route, route_ms,
                            side_of, lane_s,
                            resume_path, row_exit, row_work,
                            WP_LANE, WP_ENTRY, WP_SPRAY, WP_EXIT, WP_OUT,
@@ -399,11 +399,12 @@ class Firmware:
         self.give = 0                   # rule 2: 1 a robot told me it took me over, 2 done
         self.rework = False             # my targets changed: a new plan in my next siding
         self.home_wait = False          # gone home to wait for my last row
+        self.defers = 0                 # rows deferred in turn at this siding
         self.due = -1                   # a robot to take over (rule 1)
 
     def _plan_from_garage(self):
         # the plan for every target not sprayed yet, from my garage
-        self.paths = global_path(self.plm, self._unsprayed(), self.cfg.first_direction)
+        self.paths = garage_path(self.plm, self._unsprayed(), self.gt, self.cfg.first_direction)
         self.k = 0
         self._build_route(self.gs, self.gt)
 
@@ -1102,17 +1103,20 @@ class Firmware:
         code = avoid.row_conflict(self)
         if not code:
             self.wait_row = -1
+            self.defers = 0
             return True
         self.stop_code_next = code
-        if self._k_of(self.want_row) >= len(self.paths) - 1:
-            # My last row: no later row to put it behind. I wait here in my
-            # siding, claiming nothing, if the robots in the way will leave
-            # it without waiting for me (avoid.row_waitable); else I work it
+        if self.defers >= len(self.paths) - 1 - self._k_of(self.want_row):
+            # My last row, or every row I have left was found worked the
+            # other way in turn: no later row to put it behind (deferring
+            # again would only go round them). I wait here in my siding,
+            # claiming nothing, if the robots in the way will leave it
+            # without waiting for me (avoid.row_waitable); else I work it
             # the way they do, from the end they start at (behind them, as
             # type 2), if that way is free (else I wait here too).
             if not avoid.row_waitable(self) and self._other_way_free():
                 self._count_defer(code)
-                self._flip_last()
+                self._flip_next()
             elif self._siding_in(self.want_row):
                 self._wait_home()
             return False
@@ -1122,6 +1126,7 @@ class Firmware:
             return False
         self._count_defer(code)
         self._defer(self.want_row)      # (the new next row: checked next tick)
+        self.defers += 1
         self._goal()
         self._claim()
         return False
@@ -1139,6 +1144,7 @@ class Firmware:
         # me, I wait for them: no way out). I wait at my garage instead (a
         # siding in no row) and set out again from there for what is left.
         self.home_wait = True
+        self.defers = 0
         self.k = len(self.paths)
         self.counters.replans += 1
         self._rebuild()
@@ -1158,11 +1164,18 @@ class Firmware:
         self.want_dir = 1 - self.want_dir
         return not code
 
-    def _flip_last(self):
-        self.k = len(self.paths) - 1    # (the rows before it are done)
-        lp = self.paths[self.k]
-        lp.direction = 1 - lp.direction
-        lp.targets.reverse()            # (ordered along the old direction)
+    def _flip_next(self):
+        # My next row worked from its other end, the rows after it
+        # re-alternated (the rows before it are done).
+        self.k = self._k_of(self.want_row)
+        self.defers = 0
+        d = 1 - self.paths[self.k].direction
+        for i in range(self.k, len(self.paths)):
+            lp = self.paths[i]
+            if lp.direction != d:
+                lp.direction = d
+                lp.targets.reverse()    # (ordered along the old direction)
+            d = 1 - d
         self.counters.replans += 1
         self._rebuild()
         self._goal()
@@ -1217,7 +1230,7 @@ class Firmware:
                 # forth every tick would be no way out.)
                 self.stop_code_next = code
                 if self._other_way_free():
-                    self._flip_last()
+                    self._flip_next()
         if k == WP_LANE:
             self._detour()
         self._aim()

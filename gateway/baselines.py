@@ -16,7 +16,9 @@ RVO alone oscillates and freezes in headland clusters): the reciprocal uses
 the velocity the robot really moved at (it turns in place first), a small
 cost for turning and for passing on the left breaks the reciprocal dance, and
 a robot stalled next to one with right of way steps away from it for a while
-(counted as `back_off`). Unconstrained, both follow the route exactly.
+(counted as `back_off`). ORCA gets that escape too: it froze as well, four
+robots in the lane by the garages. Unconstrained, both follow the route
+exactly.
 """
 import math
 
@@ -38,6 +40,9 @@ def _velocity(old, cur):
 
 class VelocityObstacleFirmware(Firmware):
     horizon_s = 2.0           # how far ahead collisions are avoided
+    stall_ms = 2000           # standing still this long with somewhere to go: escape
+    escape_ms = 2000
+    reach_m = 1.2             # escape only from robots this close
 
     def __init__(self, config, hal):
         Firmware.__init__(self, config, hal)
@@ -50,6 +55,8 @@ class VelocityObstacleFirmware(Firmware):
         self.last_v = np.zeros(2)    # ... and last tick (0 if it did not drive)
         self.my_vel = np.zeros(2)    # the velocity I moved at (from GNSS), m/s
         self.my_last = None          # (s, t, ms) at the last tick
+        self.vo_stuck_ms = 0
+        self.escape_until = -1
 
     # peers' velocities from consecutive frames
     def _peer_velocities(self):
@@ -154,6 +161,47 @@ class VelocityObstacleFirmware(Firmware):
                 self.nb.append(i)
         return np.array(pos).reshape(-1, 2), np.array(vel).reshape(-1, 2)
 
+    def _unstick(self, pref, route, pos, me):
+        # Velocity obstacles stop in local minima (a cluster in a narrow
+        # headland where every way out costs more than standing still). After
+        # stall_ms without moving, a robot next to one that outranks it steps
+        # away from that robot for escape_ms, then resumes its route.
+        if self.now < self.escape_until:
+            return self._away(pos, me)
+        moving = float(np.linalg.norm(self.my_vel)) > 0.05
+        if moving or float(np.linalg.norm(route)) < 0.01:
+            self.vo_stuck_ms = 0
+            return pref
+        self.vo_stuck_ms += self.cfg.tick_ms
+        if self.vo_stuck_ms >= self.stall_ms and self._outranked_near(pos, me) >= 0:
+            self.counters.back_off += 1
+            self.vo_stuck_ms = 0
+            self.escape_until = self.now + self.escape_ms
+            return self._away(pos, me)
+        return pref
+
+    def _outranked_near(self, pos, me):
+        """Index into pos of the nearest neighbour within reach that has
+        right of way over me, or -1."""
+        d = np.linalg.norm(pos - me, axis=1)
+        best = -1
+        for j in np.argsort(d):
+            if d[j] > self.reach_m:
+                break
+            if avoid.outranks(self, self.nb[j]):
+                best = int(j)
+                break
+        return best
+
+    def _away(self, pos, me):
+        j = self._outranked_near(pos, me)
+        if j < 0:
+            self.escape_until = -1
+            return np.zeros(2)
+        d = me - pos[j]
+        n = float(np.linalg.norm(d))
+        return 0.5 * self.cfg.speed / 1000.0 * (d / n if n > 1e-6 else np.array([-1.0, 0.0]))
+
     def _solve(self, pref, route):
         """A collision-free velocity near `pref` (`route`: the unperturbed
         velocity along the route)."""
@@ -162,13 +210,19 @@ class VelocityObstacleFirmware(Firmware):
 
 class OrcaFirmware(VelocityObstacleFirmware):
     """ORCA from the RVO2 library (pyrvo): one small simulator per tick with
-    me and my neighbours, as in decentralised use of RVO2."""
+    me and my neighbours, as in decentralised use of RVO2, and RVO's stall
+    escape (four robots froze in the lane by the garage column without
+    it)."""
 
     def _solve(self, pref, route):
         import pyrvo
         pos, vel = self._neighbours()
         if len(pos) == 0:
+            self.vo_stuck_ms = 0
             return route
+        want = self._unstick(pref, route, pos, np.array([self.s / 1000.0, self.t / 1000.0]))
+        escaping = want is not pref
+        pref = want
         tick = self.cfg.tick_ms / 1000.0
         vmax = self.cfg.speed / 1000.0
         r = self.cfg.radius / 1000.0 + 0.05
@@ -182,8 +236,9 @@ class OrcaFirmware(VelocityObstacleFirmware):
         sim.do_step()
         v = sim.get_agent_velocity(me)
         v = np.array([v.x, v.y])
-        # unconstrained: the route itself, not its perturbed copy
-        return route if float(np.linalg.norm(v - pref)) < 1e-6 else v
+        # unconstrained: the route itself, not its perturbed copy (but an
+        # escape's way, not the route it steps away from)
+        return route if not escaping and float(np.linalg.norm(v - pref)) < 1e-6 else v
 
 
 class RvoFirmware(VelocityObstacleFirmware):
@@ -197,10 +252,6 @@ class RvoFirmware(VelocityObstacleFirmware):
     weight = 0.5           # m: the paper's "aggressiveness" w
     turn_cost = 0.3        # m/s per unit of (1 - cos) turned from the last velocity
     keep_right = 0.1       # m/s per m/s of leftward deviation from v_pref
-    stall_ms = 2000        # standing still this long with somewhere to go: escape
-    escape_ms = 2000
-    reach_m = 1.2          # escape only from robots this close
-
     def __init__(self, config, hal):
         VelocityObstacleFirmware.__init__(self, config, hal)
         vmax = self.cfg.speed / 1000.0
@@ -209,8 +260,6 @@ class RvoFirmware(VelocityObstacleFirmware):
                  for f in (0.25, 0.5, 0.75, 1.0)]
         self.disc = np.vstack(rings)
         self.steps = np.array([1.0, 0.75, 0.5, 0.25])[:, None]
-        self.vo_stuck_ms = 0
-        self.escape_until = -1
 
     def _perturbed(self, pref):
         return pref       # no perturbation needed: the dance cost breaks symmetries
@@ -251,47 +300,6 @@ class RvoFirmware(VelocityObstacleFirmware):
             else:
                 along.append(self.steps * np.array([away * self.cfg.speed / 1000.0, 0.0]))
         return np.vstack(along)
-
-    def _unstick(self, pref, route, pos, me):
-        # Sampled RVO stops in local minima (a cluster in a narrow headland
-        # where every way out costs more than standing still). After
-        # stall_ms without moving, a robot next to one that outranks it steps
-        # away from that robot for escape_ms, then resumes its route.
-        if self.now < self.escape_until:
-            return self._away(pos, me)
-        moving = float(np.linalg.norm(self.my_vel)) > 0.05
-        if moving or float(np.linalg.norm(route)) < 0.01:
-            self.vo_stuck_ms = 0
-            return pref
-        self.vo_stuck_ms += self.cfg.tick_ms
-        if self.vo_stuck_ms >= self.stall_ms and self._outranked_near(pos, me) >= 0:
-            self.counters.back_off += 1
-            self.vo_stuck_ms = 0
-            self.escape_until = self.now + self.escape_ms
-            return self._away(pos, me)
-        return pref
-
-    def _outranked_near(self, pos, me):
-        """Index into pos of the nearest neighbour within reach that has
-        right of way over me, or -1."""
-        d = np.linalg.norm(pos - me, axis=1)
-        best = -1
-        for j in np.argsort(d):
-            if d[j] > self.reach_m:
-                break
-            if avoid.outranks(self, self.nb[j]):
-                best = int(j)
-                break
-        return best
-
-    def _away(self, pos, me):
-        j = self._outranked_near(pos, me)
-        if j < 0:
-            self.escape_until = -1
-            return np.zeros(2)
-        d = me - pos[j]
-        n = float(np.linalg.norm(d))
-        return 0.5 * self.cfg.speed / 1000.0 * (d / n if n > 1e-6 else np.array([-1.0, 0.0]))
 
     def _dance_cost(self, cand, pref):
         # Sampled RVO left alone "dances": each tick both robots flip to the

@@ -9,7 +9,7 @@ order, so that neighbours work neighbouring rows and nobody's route
 crosses another's field part — and the cut minimises the longest robot's
 estimated route time (dynamic programming over the cuts: exact for this
 family of splits). A robot's route time is estimated with the firmware's
-own planner (firmware/plan.py: global_path and route, from its garage and
+own planner (firmware/plan.py: garage_path and route, from its garage and
 home again, in the firmware's units): the length of its waypoints over
 its speed, plus a turn-in-place time at every corner, plus the spray time
 of each of its targets. Conflicts between robots are not in the estimate;
@@ -18,7 +18,7 @@ contiguous blocks keep them to the headland lanes.
 import math
 
 from firmware.boards.hil import config_from_dict
-from firmware.plan import LocalPath, global_path, route
+from firmware.plan import LocalPath, garage_path, route
 
 
 def route_time(cfg, targets, turn_rate_deg):
@@ -26,7 +26,8 @@ def route_time(cfg, targets, turn_rate_deg):
     `targets` (world mm) alone, from its garage and back."""
     if not targets:
         return 0.0
-    return _paths_time(cfg, global_path(cfg.plm, targets, cfg.first_direction),
+    gt = cfg.plm.t_of(cfg.garage[0], cfg.garage[1])
+    return _paths_time(cfg, garage_path(cfg.plm, targets, gt, cfg.first_direction),
                        len(targets), turn_rate_deg)
 
 
@@ -54,7 +55,7 @@ def _paths_time(cfg, paths, n_targets, turn_rate_deg):
 
 class _Rows:
     """The targets of each row in working order both ways, sorted once, so
-    that a block of rows becomes global_path's local paths without
+    that a block of rows becomes garage_path's local paths without
     regrouping (the same paths: rows in order, directions alternating from
     the robot's first direction, targets ordered along it, ties kept)."""
 
@@ -70,8 +71,16 @@ class _Rows:
             self.way.append((a, b))
 
     def time(self, cfg, a, b, turn):
+        plm = cfg.plm
+        if a == b:
+            return 0.0
+        # worked from the end of the block nearer the garage (plan.garage_path)
+        ks = range(a, b)
+        if 2 * plm.t_of(cfg.garage[0], cfg.garage[1]) > (plm.row_t(self.rows[a])
+                                                         + plm.row_t(self.rows[b - 1])):
+            ks = range(b - 1, a - 1, -1)
         paths, d = [], cfg.first_direction
-        for k in range(a, b):
+        for k in ks:
             paths.append(LocalPath(self.rows[k], d, self.way[k][d]))
             d = 1 - d
         return _paths_time(cfg, paths, sum(self.n[a:b]), turn)

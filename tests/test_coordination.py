@@ -385,3 +385,22 @@ def small_scenarios(draw):
 def test_small_fields_are_safe_and_live(d, tmp_path_factory):
     out = tmp_path_factory.mktemp("prop")
     check(execute((from_dict(d), out)), out)
+
+
+def test_every_row_left_worked_the_other_way(tmp_path):
+    # Drawn by the test above once rows were worked from the nearer end
+    # (2026-12-21): robots 0 and 1 at the B end of row 1, robots 2 and 3 at
+    # the B ends of rows 2 and 3, each wanting row 1 last. Robot 0 deferred
+    # rows 2 and 3 in turn every tick and nobody moved (stalled at 159 s);
+    # now, every row left found worked towards it, it takes row 2 from the A
+    # end, behind robot 2.
+    d = {"name": "coordination-property",
+         "field": {"a1": [0.0, 0.0], "b1": [9.9, 0.0], "spacing": 1.33, "rows": 4},
+         "robots": {"count": 4, "garage": [[-3.4, 0.315], [-3.4, 1.435], [-3.4, 2.555],
+                                           [-3.4, 3.675]]},
+         "targets": {"count": 12, "seed": 87, "assignment": "random"},
+         "timing": {"max_time": 900.0},
+         "radio": {"delay": 0.47, "loss": 0.21}, "gnss": {"noise": 0.009}}
+    s = execute((from_dict(d), tmp_path))
+    check(s, tmp_path)
+    assert s["per_robot"][0]["decisions"]["1a"] >= 2

@@ -32,10 +32,12 @@ def config(targets):
     return {"robot": 0, "priority": 0, "method": "itinerary",
             "a1": [0, -9000], "b1": [16000, -9000], "spacing": 1000, "rows": 19,
             "headland": 2000, "origin": list(ORIGIN), "targets": [list(p) for p in targets],
-            "garage": [-2500, 0], "speed": 500, "radius": 300, "safe_distance": 1000,
+            "garage": [-2500, GARAGE_Y], "speed": 500, "radius": 300, "safe_distance": 1000,
             "spray_ms": 3000, "tick_ms": TICK, "peer_timeout_ms": 1000}
 
 
+# beside row 7: nearer row 6 than row 11, so rows 6, 9, 11 are worked upwards
+GARAGE_Y = -3000
 TARGETS = [(4000, y(6)), (12000, y(6) + 250), (6000, y(9)), (10000, y(9) - 200),
            (3000, y(11))]
 
@@ -45,7 +47,7 @@ class Loop:
 
     def __init__(self, runner):
         self.runner = runner
-        self.x, self.y = -2500.0, 0.0
+        self.x, self.y = -2500.0, float(GARAGE_Y)
         self.tick = 0
         self.spraying = 0
         self.sprays = []            # (x, y, ms) of each run of spray ticks
@@ -114,7 +116,7 @@ def test_restart_with_a_file_nvs(tmp_path):
     assert loop.run(done)
     assert loop.counts(TARGETS) == [1] * 5
     assert fw.counters.resumed == 1 and fw.counters.sprayed == 2
-    assert abs(loop.x + 2500) < 50 and abs(loop.y) < 50
+    assert abs(loop.x + 2500) < 50 and abs(loop.y - GARAGE_Y) < 50
     # and a restart at home, finished: it stays done
     loop.runner = RobotRunner(cfg, nvs_path=path)
     loop.run(lambda lp: False, max_ticks=30)

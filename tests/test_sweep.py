@@ -12,7 +12,7 @@ import pytest
 from sim.studies import bounds as bounds_mod
 from sim import scenario
 from sim.running.configs import METHODS
-from sim.studies.sweep import read_rows, report, sweep
+from sim.studies.sweep import paper_value, read_rows, report, sweep
 from mpy import ROOT
 from runs import pid_alive
 
@@ -114,8 +114,8 @@ def test_report_tables_and_plots(small):
     out, rows = small
     md = (out / "report.md").read_text()
     assert "Table 2" in md and "Table 3" in md and "lower bounds" in md
-    assert "40.7–57.9" in md and "2.9–16.8" in md          # the paper's ranges, labelled
-    assert "not available here" in md
+    # the paper ran 15, 25, 35 and 45 targets: nothing to show beside 6 or 10
+    assert "not run in the paper" in md and "55.6" not in md
     assert "seeds: 1..2" in md and "robots: 4" in md
     # one Table 2 row per target count; Table 3: itinerary vs each method per count;
     # bounds per method
@@ -223,3 +223,23 @@ def test_ctrl_c_ends_a_sweep_and_its_workers(tmp_path):
     assert "interrupted" in err, err[-500:]
     time.sleep(0.5)
     assert not [w for w in workers if pid_alive(w)]
+
+
+def test_report_shows_the_papers_figure_per_target_count(small, tmp_path):
+    # The same rows relabelled as the paper's target counts: each row of the
+    # Table 2 and Table 3 forms carries the paper's figure for that count
+    # (Xu et al. 2024, Section 4.5).
+    _, rows = small
+    as_paper = {6: 15, 10: 45}
+    report([dict(r, targets=as_paper[r["targets"]]) for r in rows], tmp_path)
+    md = (tmp_path / "report.md").read_text()
+    t2 = md.split("## Table 2")[1].split("## Table 3")[0]
+    t3 = md.split("## Table 3")[1].split("## Makespan")[0]
+    row = {t: [ln for ln in t2.splitlines() if ln.startswith("| %d | " % t)][0] for t in (15, 45)}
+    assert row[15].endswith("| 55.6 | 119 in total |") and row[45].endswith("| 40.7 | 145 in total |")
+    for t, m, v in ((15, "rvo", "5.2"), (15, "orca", "2.9"), (45, "rvo", "16.8"),
+                    (45, "orca", "9.5"), (15, "none", "— (not in the paper)")):
+        line = [ln for ln in t3.splitlines() if ln.startswith("| %d | %s | " % (t, m))][0]
+        assert line.endswith("| %s |" % v), line
+    assert paper_value(25, "saved") == 57.9 and paper_value(35, "orca") == 8.2
+    assert paper_value(20, "saved") is None

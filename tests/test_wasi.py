@@ -47,7 +47,7 @@ gc.disable()
 sys.path.append('/input/fw')
 import alloc_check, test_adaptive
 rec = alloc_check.load('/input/rec')
-cfg = test_adaptive.case(True, 35000)[1].fw.cfg
+cfg = test_adaptive.case(True, test_adaptive.WAITS)[1].fw.cfg
 fw, allocated, frames, ok, same = alloc_check.measure_replay(cfg, rec, %d, %d, %d, collect=False)
 print("RESULT", allocated, frames, ok, same, fw.counters.wait_1, fw.counters.replans, sys.maxsize)
 """

@@ -43,7 +43,10 @@ class PtyPort:
         return False
 
     def write(self, buf):
-        self.f.write(buf)
+        try:
+            self.f.write(buf)
+        except OSError:
+            self.hup = True     # (EIO: the gateway closed its end first)
 
 
 def main(argv):

@@ -36,14 +36,30 @@ import time
 
 from sim.replay.views import keep, went_wrong
 
-__all__ = ["sweep", "report", "read_rows", "columns", "Progress", "PAPER"]
+__all__ = ["sweep", "report", "read_rows", "columns", "Progress", "PAPER", "paper_value"]
 
-# The paper's published figures (Xu et al. 2024, Sections 4.4-4.5). Only these
-# ranges are available here, not the per-target-count values of Tables 2 and 3.
+# The paper's figures (Xu et al. 2024, Section 4.5.1-4.5.2, the text beside
+# its Tables 2 and 3): per target count, four robots against one, and the
+# itinerary method against RVO and ORCA. "avoided" is the paper's count of
+# collisions avoided at that target count, "in total" over its 10 runs.
 PAPER = {
     "saved_vs_single": (40.7, 57.9),     # % of one robot's time saved by four robots
     "faster_than_rvo_orca": (2.9, 16.8),  # % sooner than RVO and ORCA
+    "per_count": {
+        15: {"saved": 55.6, "rvo": 5.2, "orca": 2.9, "avoided": 119},
+        25: {"saved": 57.9, "rvo": 9.8, "orca": 3.8, "avoided": 130},
+        35: {"saved": 48.9, "rvo": 14.9, "orca": 8.2, "avoided": 140},
+        45: {"saved": 40.7, "rvo": 16.8, "orca": 9.5, "avoided": 145},
+    },
 }
+
+
+def paper_value(targets, key):
+    """The paper's figure `key` at this target count, or None (it ran only
+    15, 25, 35 and 45 targets)."""
+    row = PAPER["per_count"].get(targets)
+    return None if row is None else row[key]
+
 
 BASE_COLUMNS = ["method", "targets", "seed", "robots", "makespan_s", "time_sum_s", "avoidance"]
 TAIL_COLUMNS = ["collisions", "crop_damage", "sprayed", "targets_total", "complete",
@@ -573,27 +589,35 @@ def _pct(a, b):
     return (a - b) / a * 100.0          # (% of a)
 
 
+def _paper_cell(targets, key, fmt="%.1f"):
+    v = paper_value(targets, key)
+    return "— (not run in the paper)" if v is None else fmt % v
+
+
 def _table2(L, by, methods, sub, robots, tcounts, seeds):
     L.append("## Table 2 form: %d robots (%s) vs one robot" % (robots, sub))
     L.append("")
-    lo, hi = PAPER["saved_vs_single"]
     if "single" in methods and sub in methods:
         L.append("| targets | single robot (s) | %d robots, %s (s) | time saved (%%) "
-                 "| avoidance | paper: time saved (%%) |" % (robots, sub))
-        L.append("|---:|---:|---:|---:|---:|---|")
+                 "| avoidance | paper: time saved (%%) | paper: collisions avoided |"
+                 % (robots, sub))
+        L.append("|---:|---:|---:|---:|---:|---:|---:|")
         for t in tcounts:
-            L.append("| %d | %s | %s | %s | %s | %s |" % (
+            L.append("| %d | %s | %s | %s | %s | %s | %s |" % (
                 t, _stat(_col(by, "single", t, seeds, "makespan_s")),
                 _stat(_col(by, sub, t, seeds, "makespan_s")),
                 _stat(_paired(by, "single", sub, t, seeds,
                               lambda a, b: _pct(a["makespan_s"], b["makespan_s"]))),
                 _stat(_col(by, sub, t, seeds, "avoidance")),
-                "%.1f–%.1f (range)" % (lo, hi)))
+                _paper_cell(t, "saved"), _paper_cell(t, "avoided", "%d in total")))
         L.append("")
-        L.append("Paper (Xu et al. 2024): four robots save %.1f–%.1f %% of one robot's time "
-                 "over its target counts. The per-count values of its Table 2 are not "
-                 "available here, so only that published range is shown beside every row; "
-                 "it is not a per-row comparison." % (lo, hi))
+        L.append("Paper (Xu et al. 2024, Section 4.5.1): four robots with priorities 0–3 "
+                 "on its 19-row field, 10 random target sets per count. Its avoidance "
+                 "figure is the number of collisions avoided \"in total\" at that count "
+                 "(over its 10 runs, as we read it); ours is the mean per run of "
+                 "avoidance decisions. %s" % (
+                     "" if robots == 4 else "This sweep ran %d robots, not the paper's four; "
+                     "the paper's column is not a like-for-like comparison." % robots))
     else:
         L.append("Needs the methods `single` and `%s` in the sweep." % sub)
     L.append("")
@@ -603,18 +627,17 @@ def _table3(L, by, methods, multi, sub, tcounts, seeds):
     others = [m for m in multi if m != sub]
     known = [m for m in ("none", "itinerary", "rvo", "orca") if m in others]
     others = known + [m for m in others if m not in known]
-    lo3, hi3 = PAPER["faster_than_rvo_orca"]
     L.append("## Table 3 form: %s vs the other multi-robot methods" % sub)
     L.append("")
     if sub in methods and others:
         L.append("| targets | method | {0} (s) | method (s) | {0} faster (%) "
                  "| avoidance {0} | avoidance method | collisions {0} "
                  "| collisions method | paper: itinerary faster (%) |".format(sub))
-        L.append("|---:|---|---:|---:|---:|---:|---:|---:|---:|---|")
+        L.append("|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
         for t in tcounts:
             for m in others:
-                paper = ("%.1f–%.1f vs RVO and ORCA (range)" % (lo3, hi3)
-                         if m in ("rvo", "orca") else "— (not in the paper)")
+                paper = (_paper_cell(t, m) if m in ("rvo", "orca")
+                         else "— (not in the paper)")
                 L.append("| %d | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
                     t, m, _stat(_col(by, sub, t, seeds, "makespan_s")),
                     _stat(_col(by, m, t, seeds, "makespan_s")),
@@ -625,14 +648,13 @@ def _table3(L, by, methods, multi, sub, tcounts, seeds):
                     _stat(_col(by, sub, t, seeds, "collisions")),
                     _stat(_col(by, m, t, seeds, "collisions")), paper))
         L.append("")
-        L.append("%% faster = (method − {0}) / method × 100: positive when {0} "
-                 "finishes sooner. Paper (Xu et al. 2024): the itinerary method finishes "
-                 "%.1f–%.1f %% sooner than RVO and ORCA, with fewer avoidance actions; the "
-                 "per-count values of its Table 3 are not available here, so only that "
-                 "published range is shown. `none` (no avoidance) is not in the paper: it "
-                 "shows the time the rules cost and the collisions they prevent. `adaptive` "
-                 "is the paper's rules with cost-aware type-1 choices (not in the paper)."
-                 .format(sub) % (lo3, hi3))
+        L.append("% faster = (method − {0}) / method × 100: positive when {0} "
+                 "finishes sooner. Paper (Xu et al. 2024, Section 4.5.2): the itinerary "
+                 "method against its RVO and ORCA, each modified to stop, not swerve, in "
+                 "the rows. `none` (no avoidance) is not in the paper: it shows the time "
+                 "the rules cost and the collisions they prevent. `adaptive` is the "
+                 "paper's rules with cost-aware type-1 choices (not in the paper)."
+                 .format(sub))
     else:
         L.append("Needs `%s` and at least one other multi-robot method in the sweep." % sub)
     L.append("")
@@ -672,8 +694,10 @@ def _plots(by, methods, multi, tcounts, seeds, out, meta, robots):
     if "single" not in methods or not multi:
         return                          # (nothing to draw against one robot)
     fig, ax = plt.subplots(figsize=(7, 4.5))
-    lo, hi = PAPER["saved_vs_single"]
-    ax.axhspan(lo, hi, color="grey", alpha=0.15, label="paper: 4 robots, %.1f–%.1f %%" % (lo, hi))
+    px = [t for t in tcounts if paper_value(t, "saved") is not None]
+    if px:
+        ax.plot(px, [paper_value(t, "saved") for t in px], "k*", markersize=10,
+                label="paper: 4 robots")
     for k, m in enumerate(multi):
         xs, ys, err = series(lambda t: _paired(
             by, "single", m, t, seeds,

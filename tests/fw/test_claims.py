@@ -266,10 +266,8 @@ def test_last_rows_swapped_do_not_wait_for_each_other():
     w = World()
     x = w.add(0, 0, [(9000, y(5)), (9000, y(6))], (A_GARAGE, y(5)), first_direction=0)
     yy = w.add(1, 1, [(9000, y(6)), (9000, y(5))], (A_GARAGE, y(7)), first_direction=0)
-    # Y's plan is rows 5, 6 (ascending): make it 6 then 5
-    from firmware.plan import defer_row
-    yy.fw.paths = defer_row(yy.fw.paths, 0)
-    yy.fw._build_route(yy.fw.gs, yy.fw.gt)
+    # each starts from the end of its rows nearer its garage (plan.garage_path)
+    assert [p.row for p in x.fw.paths] == [5, 6] and [p.row for p in yy.fw.paths] == [6, 5]
     clean(w, 600)
     assert x.fw.counters.replans + yy.fw.counters.replans >= 1
     assert x.fw.counters.sprayed == 2 and yy.fw.counters.sprayed == 2

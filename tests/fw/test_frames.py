@@ -20,7 +20,7 @@ PLANNING = ("take", "give", "_heard", "_left", "_split", "_give_away", "_work_ch
             "_mission", "_restore", "_plan_from_garage", "_unsprayed",
             "_build_route", "_locate", "_resume", "_resume_direction", "_rebuild",
             "_new_work", "_wait_home", "_turn_back", "_dead_on", "_replan_here",
-            "_flip_last", "_cost_places",
+            "_flip_next", "_cost_places",
             # (these end in a re-plan, or cost one when their cache is cold:
             # called here, they do)
             "_listened", "_cost_deferral", "_wait_cheaper",
