@@ -217,9 +217,15 @@ def garage_path(plm, targets, t, first_direction=A_TO_B):
     when it finishes on the far side, can differ); starting at the nearer
     end gets it into the field sooner."""
     paths = global_path(plm, targets, first_direction)
-    if paths and 2 * t > plm.row_t(paths[0].row) + plm.row_t(paths[-1].row):
+    if paths and from_top(plm, t, paths[0].row, paths[-1].row):
         return backwards(paths, first_direction)
     return paths
+
+
+def from_top(plm, t, low, high):
+    """Rows low..high are worked downwards from lateral position t (mm):
+    their highest end is the nearer one (garage_path's rule)."""
+    return 2 * t > plm.row_t(low) + plm.row_t(high)
 
 
 def backwards(paths, first_direction):

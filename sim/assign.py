@@ -18,7 +18,7 @@ contiguous blocks keep them to the headland lanes.
 import math
 
 from firmware.boards.hil import config_from_dict
-from firmware.plan import LocalPath, garage_path, route
+from firmware.plan import LocalPath, from_top, garage_path, route
 
 
 def route_time(cfg, targets, turn_rate_deg):
@@ -71,13 +71,10 @@ class _Rows:
             self.way.append((a, b))
 
     def time(self, cfg, a, b, turn):
-        plm = cfg.plm
-        if a == b:
-            return 0.0
         # worked from the end of the block nearer the garage (plan.garage_path)
         ks = range(a, b)
-        if 2 * plm.t_of(cfg.garage[0], cfg.garage[1]) > (plm.row_t(self.rows[a])
-                                                         + plm.row_t(self.rows[b - 1])):
+        if from_top(cfg.plm, cfg.plm.t_of(cfg.garage[0], cfg.garage[1]),
+                    self.rows[a], self.rows[b - 1]):
             ks = range(b - 1, a - 1, -1)
         paths, d = [], cfg.first_direction
         for k in ks:

@@ -38,26 +38,22 @@ from sim.replay.views import keep, went_wrong
 
 __all__ = ["sweep", "report", "read_rows", "columns", "Progress", "PAPER", "paper_value"]
 
-# The paper's figures (Xu et al. 2024, Section 4.5.1-4.5.2, the text beside
-# its Tables 2 and 3): per target count, four robots against one, and the
-# itinerary method against RVO and ORCA. "avoided" is the paper's count of
-# collisions avoided at that target count, "in total" over its 10 runs.
+# The paper's figures per target count (Xu et al. 2024, Section 4.5.1-4.5.2,
+# the text beside its Tables 2 and 3): % of one robot's time four robots
+# save, % the itinerary method finishes sooner than RVO and ORCA, and the
+# collisions it avoided at that count, "in total" over its 10 runs.
 PAPER = {
-    "saved_vs_single": (40.7, 57.9),     # % of one robot's time saved by four robots
-    "faster_than_rvo_orca": (2.9, 16.8),  # % sooner than RVO and ORCA
-    "per_count": {
-        15: {"saved": 55.6, "rvo": 5.2, "orca": 2.9, "avoided": 119},
-        25: {"saved": 57.9, "rvo": 9.8, "orca": 3.8, "avoided": 130},
-        35: {"saved": 48.9, "rvo": 14.9, "orca": 8.2, "avoided": 140},
-        45: {"saved": 40.7, "rvo": 16.8, "orca": 9.5, "avoided": 145},
-    },
+    15: {"saved": 55.6, "rvo": 5.2, "orca": 2.9, "avoided": 119},
+    25: {"saved": 57.9, "rvo": 9.8, "orca": 3.8, "avoided": 130},
+    35: {"saved": 48.9, "rvo": 14.9, "orca": 8.2, "avoided": 140},
+    45: {"saved": 40.7, "rvo": 16.8, "orca": 9.5, "avoided": 145},
 }
 
 
 def paper_value(targets, key):
     """The paper's figure `key` at this target count, or None (it ran only
     15, 25, 35 and 45 targets)."""
-    row = PAPER["per_count"].get(targets)
+    row = PAPER.get(targets)
     return None if row is None else row[key]
 
 
