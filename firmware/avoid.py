@@ -341,14 +341,19 @@ def _ahead_of(fw, i, e):
 
 
 def _along_way(fw, i, e):
-    # The point e mm along peer i's announced way (not beyond the point it
-    # announced) into _p; False if it announces no way.
+    # The point e mm along peer i's announced way into _p; False if it
+    # announces no way. Not beyond the point it announced by more than a
+    # coast: a robot brakes onto that point tick by tick, but one that
+    # stopped ticking (killed, restarted, frozen) drove on with its last
+    # command until its motor watchdog stopped it (chaos run 185 of
+    # 2026-12-24: a body 0.1 m past its goal, and a robot stepping back into
+    # the lane from a detour round it, onto where it stood).
     p = fw.peers
     d = hypot(p.ts[i] - p.s[i], p.tt[i] - p.t[i])
     if d <= fw.cfg.arrive_mm:
         return False
-    if e > d:
-        e = d
+    if e > d + _coast(fw):
+        e = d + _coast(fw)
     _p[0] = p.s[i] + scale(e, p.ts[i] - p.s[i], d)
     _p[1] = p.t[i] + scale(e, p.tt[i] - p.t[i], d)
     return True

@@ -287,6 +287,20 @@ def test_slow_fixes_do_not_overshoot_a_goal(tmp_path):
     assert s["verdict"]["safe"] and s["verdict"]["live"], describe(s, tmp_path)
 
 
+@pytest.mark.slow
+def test_a_detour_passes_a_silent_robot_that_coasted_past_its_goal(tmp_path):
+    # chaos run 185 of 2026-12-24: robot 1's process restarts on the A lane
+    # 0.1 m short of its goal; its motors run on with the last command until
+    # the watchdog stops them, 0.1 m past that goal. Robot 3 detours round
+    # it and stepped back into the lane a corridor past where it could be
+    # "along its announced way, not beyond its goal": onto the body (0.6 m,
+    # two radii). Now a silent robot may stand up to a coast past its goal.
+    sc, _ = faulted(186, ["restart at=202.3 duration=14.5 robots=1"])
+    s = run(sc, "itinerary", str(tmp_path), transport="zenoh", picture=False)
+    assert s["verdict"]["safe"] and s["verdict"]["live"], describe(s, tmp_path)
+    assert s["min_distance_m"] > 0.7, describe(s, tmp_path)
+
+
 DEAD = {
     # chaos runs 127 and 54 of 2026-12-15 (stalled behind the dead robots)
     "dead-in-a-row": faulted(128, ["kill at=202.2 robots=3",
