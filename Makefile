@@ -3,6 +3,10 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+# Test workers: half as many again as cores. About a third of the suite's
+# time is spent waiting on robot processes (Zenoh runs, MicroPython boards,
+# the realtime clock), so two workers on two cores leave them a third idle.
+WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 2); echo $$(( n * 3 / 2 )))
 
 .PHONY: demo test venv clean
 
@@ -10,7 +14,7 @@ demo: $(STAMP)
 	$(BIN)/ridgelink demo
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n auto --dist worksteal $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q -n $(WORKERS) --dist worksteal $(PYTEST_ARGS)
 
 venv: $(STAMP)
 

@@ -12,7 +12,7 @@ baseline, so row j is the line t = (j-1)*D between s = 0 and s = length. The
 rotation uses a Q20 unit vector and mulq(), so all intermediates stay within
 +-2**30 for points within 2**26 mm (67 km) of A1.
 """
-from firmware.fixed import mulq, isqrt, ONE
+from firmware.fixed import mulq, ONE
 
 
 class PointLineMap:

@@ -7,7 +7,6 @@ import os
 import random
 import subprocess
 
-import msgpack
 import pytest
 
 from firmware.boards import link
@@ -104,26 +103,32 @@ def test_micropython_robots_in_process(tmp_path):
     assert same_run(tmp_path / "cp", tmp_path / "mpy")
 
 
-def _micropythons():
+def _micropythons(run):
+    # the board processes of the run in folder `run` still running (over
+    # Zenoh each board is given its NVS file there): other test workers may
+    # be running boards of their own meanwhile
     out = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
-    return [ln for ln in out.splitlines() if "unix_main" in ln and "/dev/pts" in ln]
+    return [ln for ln in out.splitlines()
+            if "unix_main" in ln and "/dev/pts" in ln and str(run) in ln]
 
 
+# (one test per set of boards, each with its own CPython run: each is a
+# whole paper mission on MicroPython, so the two can run on two workers)
 @pytest.mark.slow
-def test_micropython_robots_over_zenoh(tmp_path):
-    before = _micropythons()
-    # (the CPython run in process: a Zenoh run is byte-identical to it,
-    # tests/test_e2e_zenoh.py)
+@pytest.mark.parametrize("which,image", [("1,3", ()), ("all", ("--mpy", "--board-heap", "224K"))])
+def test_micropython_robots_over_zenoh(which, image, tmp_path):
+    # the CPython run in process: a Zenoh run is byte-identical to it
+    # (tests/test_e2e_zenoh.py)
     r = ridgelink("run", "paper", "--transport", "inproc", "--quiet", "--out", tmp_path / "cp")
     assert r.returncode == 0, r.stdout + r.stderr
-    for which, image in (("1,3", ()), ("all", ("--mpy", "--board-heap", "224K"))):
-        out = tmp_path / which.replace(",", "_")
-        r = ridgelink("run", "paper", "--micropython", which, *image, "--quiet", "--out", out)
-        assert r.returncode == 0, r.stdout + r.stderr
-        assert same_run(tmp_path / "cp", out), which
-        s = summary(out)
-        assert s["complete"] and s["verdict"]["safe"]
-    assert _micropythons() == before            # no board left running
+    out = tmp_path / which.replace(",", "_")
+    r = ridgelink("run", "paper", "--micropython", which, *image, "--quiet", "--out", out)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert same_run(tmp_path / "cp", out), which
+    s = summary(out)
+    assert s["complete"] and s["verdict"]["safe"]
+    assert (out / "robot-1.nvs").exists()       # (so its boards named this folder)
+    assert not _micropythons(out)               # no board left running
 
 
 @pytest.mark.slow
@@ -132,7 +137,6 @@ def test_a_micropython_robot_killed_or_restarted(tmp_path):
     # line hang up and ends; a restarted one boots from its NVS file
     faults = ("--fault", "kill at=60 robots=1", "--fault", "restart at=100 duration=3 robots=2")
     args = ("run", "paper", "--targets", "10", "--seed", "3", "--quiet") + faults
-    before = _micropythons()
     r = ridgelink(*args, "--out", tmp_path / "cp")
     assert r.returncode in (0, 1), r.stderr
     r = ridgelink(*args, "--micropython", "all", "--out", tmp_path / "mp")
@@ -141,7 +145,7 @@ def test_a_micropython_robot_killed_or_restarted(tmp_path):
     s = summary(tmp_path / "mp")
     assert s["unresponsive"] == [1] and s["verdict"]["live"]
     assert os.path.getsize(tmp_path / "mp" / "robot-2.nvs") > 0
-    assert _micropythons() == before
+    assert not _micropythons(tmp_path / "mp")
 
 
 def test_board_errors_are_one_line(tmp_path):

@@ -251,7 +251,7 @@ def test_same_way_robots_follow_each_other():
     # Figure 2D: both go up the A lane; the second follows the first
     # instead of waiting for its claim to be released
     w = World()
-    a = w.add(0, 0, [(6000, y(14))], (A_GARAGE, y(3)))
+    w.add(0, 0, [(6000, y(14))], (A_GARAGE, y(3)))
     b = w.add(1, 1, [(8000, y(12))], (A_GARAGE, y(1)))
     clean(w)
     # robot b left its garage within the settle time plus a few ticks
