@@ -3,10 +3,12 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-# Test workers: half as many again as cores. About a third of the suite's
-# time is spent waiting on robot processes (Zenoh runs, MicroPython boards,
-# the realtime clock), so two workers on two cores leave them a third idle.
-WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 2); echo $$(( n * 3 / 2 )))
+# Test workers: one per core. (About a third of the suite's time the cores
+# wait on robot processes, but with more workers than cores a starved robot
+# process can miss its Zenoh lease, 1 s, and drop out of its run. Three on
+# two cores took 17 min 12 s, two 19 min 13 s beside other runs, 2026-12-24:
+# too little gain for that risk.)
+WORKERS ?= auto
 
 .PHONY: demo test venv clean
 

@@ -6,12 +6,15 @@ robots, in process and over Zenoh, with a kill and a restart among them."""
 import os
 import random
 import subprocess
+import sys
+import time
 
 import pytest
 
 from firmware.boards import link
 from gateway import serial_link
-from runs import ridgelink, summary
+from mpy import ROOT
+from runs import pid_alive, ridgelink, summary
 
 
 def board_frame(message):
@@ -103,13 +106,45 @@ def test_micropython_robots_in_process(tmp_path):
     assert same_run(tmp_path / "cp", tmp_path / "mpy")
 
 
-def _micropythons(run):
-    # the board processes of the run in folder `run` still running (over
-    # Zenoh each board is given its NVS file there): other test workers may
-    # be running boards of their own meanwhile
-    out = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
-    return [ln for ln in out.splitlines()
-            if "unix_main" in ln and "/dev/pts" in ln and str(run) in ln]
+def _boards_below(root):
+    # the board processes (micropython running unix_main) among the
+    # descendants of pid `root` (-ww: whole command lines, whatever COLUMNS)
+    out = subprocess.run(["ps", "-ww", "-eo", "pid=,ppid=,args="], capture_output=True,
+                         text=True).stdout
+    kids, cmd = {}, {}
+    for ln in out.splitlines():
+        f = ln.split(None, 2)
+        if len(f) >= 2:
+            kids.setdefault(int(f[1]), []).append(int(f[0]))
+            cmd[int(f[0])] = f[2] if len(f) > 2 else ""
+    found, todo = set(), [root]
+    while todo:
+        for c in kids.get(todo.pop(), ()):
+            todo.append(c)
+            if "unix_main" in cmd[c] and "heapsize=" in cmd[c]:     # (not mpy-cross)
+                found.add(c)
+    return found
+
+
+def run_with_boards(*args, timeout=600):
+    """`ridgelink ARGS` as a user runs it, noting the board processes it
+    starts (other test workers may run boards of their own meanwhile):
+    (exit status, its output, the boards' pids)."""
+    p = subprocess.Popen([sys.executable, "-m", "sim.cli"] + [str(a) for a in args]
+                         + ["--no-record"], cwd=ROOT, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    boards = set()
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            out, err = p.communicate(timeout=0.5)
+            return p.returncode, out + err, boards
+        except subprocess.TimeoutExpired:
+            boards |= _boards_below(p.pid)
+            if time.monotonic() > deadline:
+                p.kill()
+                p.communicate()
+                raise AssertionError("ridgelink %s: still running after %d s" % (args, timeout))
 
 
 # (one test per set of boards, each with its own CPython run: each is a
@@ -122,13 +157,14 @@ def test_micropython_robots_over_zenoh(which, image, tmp_path):
     r = ridgelink("run", "paper", "--transport", "inproc", "--quiet", "--out", tmp_path / "cp")
     assert r.returncode == 0, r.stdout + r.stderr
     out = tmp_path / which.replace(",", "_")
-    r = ridgelink("run", "paper", "--micropython", which, *image, "--quiet", "--out", out)
-    assert r.returncode == 0, r.stdout + r.stderr
+    rc, said, boards = run_with_boards("run", "paper", "--micropython", which, *image,
+                                       "--quiet", "--out", out)
+    assert rc == 0, said
     assert same_run(tmp_path / "cp", out), which
     s = summary(out)
     assert s["complete"] and s["verdict"]["safe"]
-    assert (out / "robot-1.nvs").exists()       # (so its boards named this folder)
-    assert not _micropythons(out)               # no board left running
+    assert len(boards) == (2 if which == "1,3" else 4), boards
+    assert not [b for b in boards if pid_alive(b)]      # no board left running
 
 
 @pytest.mark.slow
@@ -139,13 +175,14 @@ def test_a_micropython_robot_killed_or_restarted(tmp_path):
     args = ("run", "paper", "--targets", "10", "--seed", "3", "--quiet") + faults
     r = ridgelink(*args, "--out", tmp_path / "cp")
     assert r.returncode in (0, 1), r.stderr
-    r = ridgelink(*args, "--micropython", "all", "--out", tmp_path / "mp")
-    assert r.returncode in (0, 1), r.stderr
+    rc, said, boards = run_with_boards(*args, "--micropython", "all", "--out", tmp_path / "mp")
+    assert rc in (0, 1), said
     assert same_run(tmp_path / "cp", tmp_path / "mp")
     s = summary(tmp_path / "mp")
     assert s["unresponsive"] == [1] and s["verdict"]["live"]
     assert os.path.getsize(tmp_path / "mp" / "robot-2.nvs") > 0
-    assert not _micropythons(tmp_path / "mp")
+    assert len(boards) >= 4, boards                     # (the restarted one is a fifth)
+    assert not [b for b in boards if pid_alive(b)]
 
 
 def test_board_errors_are_one_line(tmp_path):
