@@ -72,8 +72,11 @@ def test_killed_robot_process(tmp_path):
         box["procs"] = procs
 
     def progress(r):
-        # kill robot 1 once the fleet is busy in the field
-        if r.tick > 400 and "killed" not in box:
+        # kill robot 1 once the fleet is busy in the field, while it drives:
+        # killed as a spray of its ends (tick 401 of this run), whether the
+        # spray counts depends on where between two ticks the signal lands
+        # (and one cut short is under its body, where nobody can spray it)
+        if r.tick > 400 and "killed" not in box and not r.cmd_spray[1] and r.cmd_v[1].any():
             os.kill(box["procs"].pids()[1], KILL)
             box["killed"] = r.tick
 

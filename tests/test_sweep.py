@@ -114,8 +114,13 @@ def test_report_tables_and_plots(small):
     out, rows = small
     md = (out / "report.md").read_text()
     assert "Table 2" in md and "Table 3" in md and "lower bounds" in md
-    # the paper ran 15, 25, 35 and 45 targets: nothing to show beside 6 or 10
-    assert "not run in the paper" in md and "55.6" not in md
+    # the paper ran 15, 25, 35 and 45 targets: nothing to show beside 6 or
+    # 10 (its figures, e.g. 55.6 % saved at 15, are in no paper cell)
+    tables = md.split("## Table 2")[1].split("## Makespan")[0]
+    lines = [ln for ln in tables.splitlines() if ln.startswith(("| 6 |", "| 10 |"))]
+    assert lines and all(ln.endswith((" (not run in the paper) |", " (not in the paper) |"))
+                         for ln in lines), lines
+    assert any(ln.endswith(" (not run in the paper) |") for ln in lines)
     assert "seeds: 1..2" in md and "robots: 4" in md
     # one Table 2 row per target count; Table 3: itinerary vs each method per count;
     # bounds per method
