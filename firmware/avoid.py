@@ -352,8 +352,9 @@ def _along_way(fw, i, e):
     d = hypot(p.ts[i] - p.s[i], p.tt[i] - p.t[i])
     if d <= fw.cfg.arrive_mm:
         return False
-    if e > d + _coast(fw):
-        e = d + _coast(fw)
+    far = d + _coast(fw)
+    if e > far:
+        e = far
     _p[0] = p.s[i] + scale(e, p.ts[i] - p.s[i], d)
     _p[1] = p.t[i] + scale(e, p.tt[i] - p.t[i], d)
     return True

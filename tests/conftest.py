@@ -55,8 +55,12 @@ def pytest_collection_modifyitems(config, items):
     units = {}
     for it in items:
         units.setdefault(_unit(it), []).append(it)
-    slow = [u for u in units.values() if any(i.get_closest_marker("slow") for i in u)]
-    fast = [i for u in units.values() if u not in slow for i in u]
+    slow, fast = [], []
+    for u in units.values():
+        if any(i.get_closest_marker("slow") for i in u):
+            slow.append(u)
+        else:
+            fast.extend(u)
     slow.sort(key=lambda u: sum(_seconds(i) for i in u), reverse=True)   # (stable)
     workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
     if workers <= 1:
