@@ -352,9 +352,10 @@ def _along_way(fw, i, e):
     d = hypot(p.ts[i] - p.s[i], p.tt[i] - p.t[i])
     if d <= fw.cfg.arrive_mm:
         return False
-    far = d + _coast(fw)
-    if e > far:
-        e = far
+    # (d + _coast twice, not a local: one more word would put this frame,
+    # and its callers', on the heap; tests/fw/test_frames.py)
+    if e > d + _coast(fw):
+        e = d + _coast(fw)
     _p[0] = p.s[i] + scale(e, p.ts[i] - p.s[i], d)
     _p[1] = p.t[i] + scale(e, p.tt[i] - p.t[i], d)
     return True
