@@ -265,32 +265,7 @@ def _yieldable(fw, i):
         return False
     if fw.me.sides == 3 and _side_overlap(fw.plm, fw.me, it, fw.corridor, 1 - fw.me.dside):
         return False
-    g = _gain(fw, _hold_t(fw, it))
-    return g >= fw.plm.spacing and _soon(fw, i, g)
-
-
-def _soon(fw, i, g):
-    # Where do I wait for its claim? A robot that waits holds up others: on
-    # the lane every robot whose way crosses where it stands, in its row's
-    # siding every robot behind it in the row. I yield (wait on the lane) if
-    # peer i could be at my cells by the time I have driven to my hold point
-    # (g mm along the lane my way ends on): then I wait there about as long
-    # as it takes to drive through the cells we share. Or if a robot behind
-    # me in my row would wait for me in my siding. Else I wait in my siding
-    # and yield once it is near. (25 targets, seed 7, 2026-12-24: a robot
-    # stood 22.5 s on the lane before the mouth of a row whose robot, the
-    # last to finish, waited 37 s for it; 35 targets, seed 3: a robot
-    # waiting in its siding held up the one behind it in its row for 27 s.)
-    return _dist(fw, i, fw.me.dside) - _drift(fw, i) <= _drive(fw, g) or behind_in_row(fw)
-
-
-def _drive(fw, g):
-    # about how far I drive to my hold point, g mm along the lane my way
-    # ends on: a crossing first drives to its corner and round the field's end
-    if fw.me.sides != 3:
-        return g
-    d = _corner_t(fw) - fw.t
-    return g + fw.plm.length + (d if d > 0 else -d)
+    return _gain(fw, _hold_t(fw, it)) >= fw.plm.spacing
 
 
 def _gain(fw, h):
@@ -626,36 +601,23 @@ def _exit_b(fw):
 def ahead_in_row(fw):
     """A peer in my row between me and the end I leave by: it leaves
     first (I post no claim before it has gone)."""
-    return _in_row_with(fw, True)
-
-
-def behind_in_row(fw):
-    """A peer in my row behind me (it works the row after me: while I wait
-    in the row's siding, it waits behind me)."""
-    return in_row(fw) and _in_row_with(fw, False)
-
-
-def _in_row_with(fw, ahead):
     tr = fw.plm.row_t(fw.plm.row_of_t(fw.t))
     for i in range(fw.peers.n):
-        if _in_my_row(fw, i, tr) and _beyond(fw, i) == ahead:
+        if _ahead_in(fw, i, tr):
             return True
     return False
 
 
-def _in_my_row(fw, i, tr):
+def _ahead_in(fw, i, tr):
     p = fw.peers
     if p.away(i, fw.now):
         return False
     d = p.t[i] - tr
     if d >= fw.plm.spacing >> 1 or d <= -(fw.plm.spacing >> 1) or p.its[i].state == DONE:
         return False
-    return 0 <= p.s[i] <= fw.plm.length
-
-
-def _beyond(fw, i):
-    # peer i lies between me and the end of my row I leave by
-    return (fw.peers.s[i] > fw.s) if _exit_b(fw) else (fw.peers.s[i] < fw.s)
+    if p.s[i] < 0 or p.s[i] > fw.plm.length:
+        return False
+    return (p.s[i] > fw.s) if _exit_b(fw) else (p.s[i] < fw.s)
 
 
 def gate_s(fw):

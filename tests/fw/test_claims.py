@@ -311,37 +311,6 @@ def test_a_claim_that_yields_cannot_be_yielded_to():
     assert other.fw is not None
 
 
-def test_a_robot_yields_only_to_a_claim_whose_robot_is_near():
-    # Yielding means standing on the lane at the hold point, where I am in
-    # the way of every robot whose way crosses it: worth it only if the
-    # holder could be at my cells by the time I am there. Here I would
-    # drive 6.3 m to my hold point; the holder comes up the lane to cell
-    # 11 from 3 m below my cells (yield), or from the far corner round the
-    # field's end, 25 m away (wait in my row) — unless a robot behind me in
-    # my row would wait there behind me (yield).
-    w = World()
-    me = w.add(0, 1, [(8000, y(19))], (A_GARAGE, y(8)))
-    fw = me.fw
-    fw.s, fw.t = 300, fw.plm.row_t(19)          # at my gate in row 19, going home
-    fw.me.sides, fw.me.lo, fw.me.hi, fw.me.ldir = 1, 8, 19, 1
-    fw.me.dside = 0
-    fw.now = 0
-    p = fw.peers
-    got = []
-    for seq, (x, yy) in enumerate(((-500, y(5)), (16500, y(1) - 1000)), 1):
-        it = claim(1, 2, 11, ldir=0, held=1)
-        it.robot, it.seq, it.state = 1, seq, 1
-        it.x, it.y = x, yy
-        p.update(it, 0, fw.plm)
-        got.append(claims._yieldable(fw, p.find(1)))
-    behind = claim(0, 0, 0)
-    behind.robot, behind.seq, behind.state = 2, 1, 2     # working row 19 behind me
-    behind.x, behind.y = 5000, y(19)
-    p.update(behind, 0, fw.plm)
-    got.append(claims._yieldable(fw, p.find(1)))
-    assert got == [True, False, True], got
-
-
 def test_a_robot_drives_up_to_a_held_claim_it_yields_to():
     # D exits row 19 at its A end and goes home down the lane to cell 8;
     # U exits row 2 at the A end and goes home up it to cell 11: their ways
