@@ -9,6 +9,8 @@ STAMP := $(VENV)/.installed
 # two cores took 17 min 12 s, two 19 min 13 s beside other runs, 2026-12-24:
 # too little gain for that risk.)
 WORKERS ?= auto
+# (--durations: the slowest tests at the end of every run, CI's included,
+# where the suite's time goes)
 
 .PHONY: demo test venv clean
 
@@ -16,7 +18,7 @@ demo: $(STAMP)
 	$(BIN)/ridgelink demo
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -n $(WORKERS) --dist worksteal $(PYTEST_ARGS)
+	$(BIN)/python -m pytest -q -n $(WORKERS) --dist worksteal --durations=25 $(PYTEST_ARGS)
 
 venv: $(STAMP)
 
