@@ -109,6 +109,14 @@ def _parser():
                    help="length of the GIF in seconds (default 20)")
     y.add_argument("--open", action="store_true", help="open the page in a web browser")
 
+    v = sub.add_parser("waits", help="where the robots of finished runs lost time waiting: "
+                                      "each wait and what the robot waited for did, as a "
+                                      "table over the runs")
+    v.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="finished run folders")
+    v.add_argument("--min", type=float, default=2.0, metavar="S",
+                   help="shortest wait counted, seconds (default %(default)s)")
+    v.add_argument("--list", action="store_true", help="also every wait, one line each")
+
     n = sub.add_parser("bench", help="firmware tick time (CPython, MicroPython), lockstep "
                                       "ticks/s (zenoh vs inproc), realtime fleet deadlines "
                                       "and latency; a table and bench.json")
@@ -384,6 +392,27 @@ def _replay(a):
     return 0
 
 
+def _waits(a):
+    from sim.replay.data import ReplayError
+    from sim.replay.waits import table, waits
+    if not a.min >= 0:
+        return _fail("--min must be >= 0, got %s" % a.min)
+    got = []
+    try:
+        for d in a.run_dirs:
+            ws = waits(d, a.min)
+            got.extend(ws)
+            for w in ws if a.list else ():
+                print("%s: robot %d%s waited %.1f s at %.1f s (%s) for %s" % (
+                    d, w["robot"], " (last)" if w["last"] else "", w["duration_s"], w["t_s"],
+                    w["decision"], "nobody" if w["peer"] is None else "robot %d, which %s, %s (%s)" % (
+                        w["peer"], w["doing"], w["where"], w["state"])))
+    except ReplayError as e:
+        return _fail(e)
+    print(table(got, len(a.run_dirs), a.min))
+    return 0
+
+
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -405,6 +434,8 @@ def main(argv=None):
         return _bench(a)
     if a.command == "replay":
         return _replay(a)
+    if a.command == "waits":
+        return _waits(a)
     if a.command == "chaos":
         return _chaos(a)
     if a.command == "demo":
