@@ -45,7 +45,8 @@ def waits(run_dir, min_s=MIN_S):
 
 
 def _doing(run, k, t0, t1):
-    i0, i1 = run.at(t0), max(run.at(t1), run.at(t0) + 1)
+    i0 = run.at(t0)
+    i1 = max(run.at(t1), i0 + 1)
     pos = run.pos[i0:i1 + 1, k]
     step = np.hypot(*np.diff(pos, axis=0).T)
     states = run.state[i0:i1 + 1, k]
@@ -57,7 +58,8 @@ def _doing(run, k, t0, t1):
         where = "garage"
     else:
         where = "row" if in_rows.mean() >= 0.5 else "headland"
-    return {"doing": "stood" if (step < _STILL_M).mean() >= 0.5 else "drove",
+    still = (step < _STILL_M).mean() if step.size else 1.0   # (a wait in the last tick)
+    return {"doing": "stood" if still >= 0.5 else "drove",
             "where": where, "state": state}
 
 
