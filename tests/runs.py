@@ -4,16 +4,18 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 from mpy import ROOT
 
 
-def ridgelink(*args, timeout=300, record=False):
+def ridgelink(*args, timeout=300, record=False, watch=None):
     """Run the `ridgelink` command as a user would (module form, this venv).
 
     `ridgelink run` gets --no-record unless record=True: run.mcap costs a
     second or two per run and only tests/test_replay.py and the demo's test
-    look at it.
+    look at it. `watch(pid)`, if given, is called every half second while
+    the command runs (to see what it starts).
 
     A command still running at the timeout is asked where it is stuck (SIGUSR1:
     the CLI's faulthandler prints every thread's stack) before it is killed,
@@ -23,8 +25,16 @@ def ridgelink(*args, timeout=300, record=False):
         args.append("--no-record")
     p = subprocess.Popen([sys.executable, "-m", "sim.cli"] + args,
                          cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + timeout
     try:
-        out, err = p.communicate(timeout=timeout)
+        while True:
+            try:
+                out, err = p.communicate(timeout=0.5 if watch else timeout)
+                break
+            except subprocess.TimeoutExpired:
+                if not watch or time.monotonic() > deadline:
+                    raise
+                watch(p.pid)
     except subprocess.TimeoutExpired:
         p.send_signal(signal.SIGUSR1)
         try:

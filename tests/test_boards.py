@@ -6,14 +6,11 @@ robots, in process and over Zenoh, with a kill and a restart among them."""
 import os
 import random
 import subprocess
-import sys
-import time
 
 import pytest
 
 from firmware.boards import link
 from gateway import serial_link
-from mpy import ROOT
 from runs import pid_alive, ridgelink, summary
 
 
@@ -130,21 +127,9 @@ def run_with_boards(*args, timeout=600):
     """`ridgelink ARGS` as a user runs it, noting the board processes it
     starts (other test workers may run boards of their own meanwhile):
     (exit status, its output, the boards' pids)."""
-    p = subprocess.Popen([sys.executable, "-m", "sim.cli"] + [str(a) for a in args]
-                         + ["--no-record"], cwd=ROOT, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
     boards = set()
-    deadline = time.monotonic() + timeout
-    while True:
-        try:
-            out, err = p.communicate(timeout=0.5)
-            return p.returncode, out + err, boards
-        except subprocess.TimeoutExpired:
-            boards |= _boards_below(p.pid)
-            if time.monotonic() > deadline:
-                p.kill()
-                p.communicate()
-                raise AssertionError("ridgelink %s: still running after %d s" % (args, timeout))
+    r = ridgelink(*args, timeout=timeout, watch=lambda pid: boards.update(_boards_below(pid)))
+    return r.returncode, r.stdout + r.stderr, boards
 
 
 # (one test per set of boards, each with its own CPython run: each is a

@@ -62,7 +62,7 @@ def test_a_wait_and_what_its_robot_did(tmp_path):
     t = table(ws, 1)
     assert "| claim | drove, headland (to_row) | 6.0 (1) | 6.0 (1) |" in t
     assert "| claim | (no robot) | 3.0 (1) | 3.0 (1) |" in t
-    # the other way round: robot 1 waits 0.5 s for robot 0 standing in its row
+    # the other way round: robot 1 waits 0.5 s for robot 0, driving in its row by then
     ws = waits(d, min_s=0.5)
     assert [(w["robot"], w["last"], w["doing"], w["where"], w["state"]) for w in ws][2] == (
         1, False, "drove", "row", "in_row")

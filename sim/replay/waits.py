@@ -51,8 +51,8 @@ def _doing(run, k, t0, t1):
     step = np.hypot(*np.diff(pos, axis=0).T)
     states = run.state[i0:i1 + 1, k]
     state = STATES[int(np.bincount(states).argmax())]
-    s, t = run.geo.to_field(pos)
     g = run.geo
+    s, t = g.to_field(pos)
     in_rows = (s >= 0) & (s <= g.length) & (t > -g.spacing / 2) & (t < g.row_t(g.rows) + g.spacing / 2)
     if state in ("garage", "done"):
         where = "garage"
@@ -75,10 +75,10 @@ def table(all_waits, runs, min_s=MIN_S):
     last = collections.defaultdict(lambda: [0.0, 0])
     every = collections.defaultdict(lambda: [0.0, 0])
     for w in all_waits:
-        for acc, take in ((last, w["last"]), (every, True)):
-            if take:
-                acc[_kind(w)][0] += w["duration_s"]
-                acc[_kind(w)][1] += 1
+        key = _kind(w)
+        for acc in (last, every) if w["last"] else (every,):
+            acc[key][0] += w["duration_s"]
+            acc[key][1] += 1
     lines = ["%d run%s; waits of %g s or more." % (runs, "" if runs == 1 else "s", min_s), "",
              "| decision | the robot waited for | last robot: s (waits) | all robots: s (waits) |",
              "|---|---|---:|---:|"]
