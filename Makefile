@@ -3,11 +3,10 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-# Test workers: one per core. (About a third of the suite's time the cores
-# wait on robot processes, but with more workers than cores a starved robot
-# process can miss its Zenoh lease, 1 s, and drop out of its run. Three on
-# two cores took 17 min 12 s, two 19 min 13 s beside other runs, 2026-12-24:
-# too little gain for that risk.)
+# Test workers: one per core. (The suite keeps both cores busy, 96 % over
+# a whole run sampled from /proc/stat on 2026-12-24, so more workers cannot
+# make it faster; and with more workers than cores a starved robot process
+# can miss its Zenoh lease, 1 s, and drop out of its run.)
 WORKERS ?= auto
 # (--durations: the slowest tests at the end of every run, CI's included,
 # where the suite's time goes)

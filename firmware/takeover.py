@@ -17,25 +17,28 @@ Rules, each computed alike by every robot from what it heard:
    hear each other — if they are a majority of the fleet (or exactly half
    with its lowest id among them: a robot cannot tell a dead peer from a
    cut-off one, and two halves of a partition must not both take over).
-   Its targets not known sprayed are split among those robots in rows:
-   the rows in order, cut into contiguous blocks of about equal target
-   counts, one block per robot in id order (never the silent robot: it may
-   be back by then). Each robot splits when it decides, so that all split
-   the same set (the silent robot's last frames), and adds its block to
-   its plan in its next siding; the split is recorded in `resp`, so a
-   robot that dies later passes on what it took in the same way.
+   Every target it is responsible for is split among those robots in
+   rows: the rows in order, cut into contiguous blocks of about equal
+   target counts, one block per robot in id order (never the silent robot:
+   it may be back by then); each robot sprays the targets of its block it
+   does not know sprayed. The split uses only what all of them know alike
+   (the mission, who is responsible for what, the robots heard), never
+   which sprays each happened to hear, so every robot cuts the rows the
+   same way. Each robot splits when it decides (then the silent robot's
+   last frames are its news of it), and adds its block to its plan in its
+   next siding; the split is recorded in `resp`, so a robot that dies
+   later passes on what it took in the same way.
 2. Coming back: a robot that was silent (cut off) and is heard again
    keeps its own targets until a robot that took it over tells it so:
    every taker that hears it again says so in its frames (a note in the
    echo slot, when it has no claim to echo: echo_robot = its own id,
    echo_seq = the robot it took; a robot never echoes itself, so the note
    cannot be taken for an echo, and older firmware ignores it). Told, the
-   returning robot gives away what it has not sprayed -- the takers split
-   exactly the targets they did not know sprayed, which include all of
-   those -- and records the split as rule 1 does (computed from its own
-   view, which may differ from the takers' in what was sprayed while it was
-   cut off). Nobody told, nothing is given: in a fleet-wide receive outage
-   each robot is alone, no majority anywhere, nobody took anything over.
+   returning robot gives away what it has not sprayed, and records the
+   split of all its targets as rule 1 made it (the same split: the same
+   targets, the same robots). Nobody told, nothing is given: in a
+   fleet-wide receive outage each robot is alone, no majority anywhere,
+   nobody took anything over.
 
 What a robot took it keeps: a target the returning robot sprayed while
 cut off (unseen by the takers) is sprayed twice, the safe failure (never
@@ -174,55 +177,65 @@ def _owed_a_note(fw, it):
 
 # -- re-planning (may allocate) -------------------------------------------------
 def take(fw, r):
-    """Rule 1 for silent robot r: split its targets not known sprayed among
-    the robots I hear and me. -> how many came to me."""
+    """Rule 1 for silent robot r: split every target it is responsible for
+    among the robots I hear and me. -> how many came to me that I do not
+    know sprayed (those I spray)."""
     fw.taken[r >> 3] |= 1 << (r & 7)
     fw.took = 1
     who = [q for q in _heard(fw) if q != r]     # (never itself: it may be back)
     who.append(fw.cfg.robot)
-    return _split(fw, _left(fw, r), who)
+    return _split(fw, _all(fw, r), who)
 
 
 def give(fw):
-    """Rule 2: a robot I hear took me over: my targets not sprayed are split
-    among the robots I hear (not me), as rule 1 split them. -> how many
-    (-1: I hear nobody now; told again, I give them then)."""
+    """Rule 2: a robot I hear took me over: my targets are split among the
+    robots I hear (not me), as rule 1 split them. -> how many of them I had
+    not sprayed (-1: I hear nobody now; told again, I give them then)."""
     who = _heard(fw)
     if not who:
         return -1
-    left = _left(fw, fw.cfg.robot)
-    _split(fw, left, who)
-    return len(left)
+    mine = _all(fw, fw.cfg.robot)
+    _split(fw, mine, who)
+    n = 0
+    for m in mine:
+        if not seen(fw, m):
+            n += 1
+    return n
 
 
 def _heard(fw):
     return [fw.peers.its[i].robot for i in range(fw.peers.n) if _alive(fw, i)]
 
 
-def _left(fw, r):
-    # r's targets not known sprayed: rows in order, along each row by s
-    left = [m for m in range(len(fw.mrow)) if fw.resp[m] == r and not seen(fw, m)]
-    left.sort(key=lambda m: (fw.mrow[m], fw.m_s[m], m))
-    return left
+def _all(fw, r):
+    # Every target r is responsible for, sprayed or not: rows in order,
+    # along each row by s. (Not only those not known sprayed: which of r's
+    # sprays a robot heard depends on its radio, so splitting those would
+    # cut the rows differently in each robot's view, and a target that X
+    # puts in Y's block while Y puts it in X's is sprayed by nobody. The
+    # split of all of them is the same in every view.)
+    out = [m for m in range(len(fw.mrow)) if fw.resp[m] == r]
+    out.sort(key=lambda m: (fw.mrow[m], fw.m_s[m], m))
+    return out
 
 
-def _split(fw, left, who):
-    # `left` into contiguous blocks of ~equal counts, one per robot of
-    # `who` in id order -> how many came to me
+def _split(fw, tg, who):
+    # `tg` into contiguous blocks of ~equal counts, one per robot of `who`
+    # in id order -> how many came to me that I do not know sprayed
     who.sort()
-    n = len(left)
+    n = len(tg)
     mine = 0
     for k in range(n):
         # whole rows stay in one block: a row goes where its first target does
-        m = left[k]
-        b = (_row_start(fw, left, k) * len(who)) // n
+        m = tg[k]
+        b = (_row_start(fw, tg, k) * len(who)) // n
         fw.resp[m] = who[b]
-        if who[b] == fw.cfg.robot:
+        if who[b] == fw.cfg.robot and not seen(fw, m):
             mine += 1
     return mine
 
 
-def _row_start(fw, left, k):
-    while k > 0 and fw.mrow[left[k - 1]] == fw.mrow[left[k]]:
+def _row_start(fw, tg, k):
+    while k > 0 and fw.mrow[tg[k - 1]] == fw.mrow[tg[k]]:
         k -= 1
     return k

@@ -16,7 +16,7 @@ from firmware.robot import Firmware
 IS_MP = sys.implementation.name == "micropython"
 
 # functions and methods that re-plan, or run once at boot: they allocate
-PLANNING = ("take", "give", "_heard", "_left", "_split", "_give_away", "_work_changed",
+PLANNING = ("take", "give", "_heard", "_all", "_split", "_give_away", "_work_changed",
             "_mission", "_restore", "_plan_from_garage", "_unsprayed",
             "_build_route", "_locate", "_resume", "_resume_direction", "_rebuild",
             "_new_work", "_wait_home", "_turn_back", "_dead_on", "_replan_here",

@@ -1,6 +1,7 @@
 # A silent robot's targets taken over by the others (firmware/takeover.py),
 # on the world stand-in: every robot configured with the whole mission.
 # Runs under CPython and MicroPython.
+from firmware.itinerary import SPRAYING
 from world import World
 
 A_GARAGE = -2500
@@ -17,7 +18,8 @@ PLAN = {0: [(4000, y(2)), (9000, y(5))],
         2: [(5000, y(3)), (7000, y(8))]}
 
 
-def fleet(takeover_ms=10000, robots=(0, 1, 2)):
+def fleet(takeover_ms=10000, robots=(0, 1, 2), garages=None):
+    # garages: robot -> the row its garage stands beside (default 2 + robot)
     w = World()
     mission = []
     owners = []
@@ -26,7 +28,8 @@ def fleet(takeover_ms=10000, robots=(0, 1, 2)):
         owners += [r] * len(PLAN[r])
     bodies = {}
     for r in robots:
-        bodies[r] = w.add(r, r, PLAN[r], (A_GARAGE, y(2 + r)), mission=mission, owners=owners,
+        row = (garages or {}).get(r, 2 + r)
+        bodies[r] = w.add(r, r, PLAN[r], (A_GARAGE, y(row)), mission=mission, owners=owners,
                           fleet=len(PLAN), takeover_ms=takeover_ms, gone_ms=20000)
     return w, bodies
 
@@ -111,6 +114,34 @@ def test_a_cut_off_robot_that_comes_back_resumes_only_what_nobody_took():
     # the split it records is the takers': a later takeover passes the
     # same targets on
     assert bytes(b[1].fw.resp) == bytes(b[0].fw.resp) == bytes(b[2].fw.resp)
+
+
+def test_takers_that_heard_different_sprays_split_alike():
+    # Chaos run 159 of 2026-12-24: the takers split only the targets they
+    # did not know sprayed, and one had missed a spray of the dead robot's
+    # (a short radio range), so they cut its rows differently and a target
+    # fell to nobody. Here robot 1 (garage by row 17) sprays its row 16
+    # first while robot 2 hears nothing, and dies: robot 0 knows that
+    # target sprayed, robot 2 does not. Split before: robot 0 took rows 6
+    # and 9 and left 12 and 15 to robot 2; robot 2 took 15 and 16 and left
+    # 6, 9 and 12 to robot 0 -- row 12 to nobody. Now both split all five
+    # rows alike: row 12 has one sprayer.
+    w, b = fleet(garages={1: 17})
+    b[2].deaf = True                       # (alone, it is no majority: it takes nothing)
+    run_until_first_spray(w, b[1])
+    while b[1].fw.state == SPRAYING:
+        w.step()
+    b[2].deaf = False
+    for _ in range(5):                     # robot 0 hears it done (robot 2 too)
+        w.step()
+    assert b[1].fw.counters.sprayed == 1
+    w.reboot(b[1], after_ms=DEAD)
+    assert w.run(1500, until=lambda w: living_home(w, [b[1]]))
+    assert w.min_dist >= 600
+    assert min(sprayed_once_or_more(w, b)) == 1, sprayed_once_or_more(w, b)
+    assert bytes(b[0].fw.resp) == bytes(b[2].fw.resp)
+    # what robot 2 did not see sprayed it may spray again (the safe failure)
+    assert b[0].fw.counters.taken_over + b[2].fw.counters.taken_over in (4, 5)
 
 
 def test_a_robot_not_taken_over_keeps_its_targets():
