@@ -220,3 +220,49 @@ def test_spraying_is_not_a_stall(tmp_path):
     sc.timing.stall_time = 2.5
     s = run(sc, "itinerary", str(tmp_path), transport="inproc", picture=False)
     assert not s["stalled"] and s["complete"]
+
+
+class _Dies(InprocTransport):
+    """Robot `robot` answers no tick from `at_ms` on (a killed process): the
+    run gives it up at once."""
+
+    def __init__(self, configs, robot, at_ms):
+        super().__init__(configs)
+        self.robot, self.at_ms = robot, at_ms
+
+    def exchange(self, tick, sim_ms, inputs, wait=True):
+        if sim_ms >= self.at_ms:
+            inputs = {i: v for i, v in inputs.items() if i != self.robot}
+        return super().exchange(tick, sim_ms, inputs, wait)
+
+
+def test_a_robot_dying_after_the_others_got_home_is_taken_over(tmp_path):
+    # The run used to end when the last survivor was home: a robot that died
+    # after the others were home ended the run at once, before the takeover
+    # (30 s later) would have sent them out again for its targets -- which
+    # the checker then put down to the kill. Now the run waits out the
+    # takeover time, and a robot that sets out again from home counts from
+    # its next homecoming.
+    sc = load("paper", targets=8, seed=1)
+    clean = run(sc, "itinerary", str(tmp_path / "clean"), transport="inproc", picture=False)
+    homes = sorted((r["time_s"], r["id"]) for r in clean["per_robot"])
+    last, t_kill = homes[-1][1], homes[-2][0] + 1.0
+    left = [e for e in events(tmp_path / "clean", "spray")
+            if e["robot"] == last and e["t_ms"] > t_kill * 1000]
+    assert left                                 # (the case: it still has work)
+    configs = robot_configs(sc, "itinerary")
+    s = Run(sc, configs, _Dies(configs, last, int(t_kill * 1000)), str(tmp_path / "dies"),
+            "itinerary", picture=False).run()
+    assert s["targets_sprayed"] == 8 and s["verdict"]["safe"]
+    # (not a kill fault the checker knows of: only the dead robot is left)
+    assert [v["type"] for v in s["verdict"]["violations"]] == ["not_home"]
+    took = sum(r["taken_over"] for r in s["per_robot"])
+    assert took >= len(left)
+    survivors = [r for r in s["per_robot"] if r["id"] != last]
+    assert all(r["time_s"] is not None for r in survivors)
+    # those that went out again are timed by their second homecoming
+    assert s["makespan_survivors_s"] > t_kill + sc.robots.takeover
+    assert max(r["time_s"] for r in survivors) == s["makespan_survivors_s"]
+    again = [e["robot"] for e in events(tmp_path / "dies", "home")
+             if e["t_ms"] > t_kill * 1000]
+    assert again and len(again) == len(set(again))

@@ -48,6 +48,9 @@ DECISIONS = {"defer_1a": "1a", "defer_1b": "1b", "wait_1": "1_wait", "stop_2": "
              "stop_other": "other", "head_on": "head_on", "back_off": "back_off",
              "vo_adjust": "vo_adjust", "claim_wait": "claim"}
 _CIDX = {name: k for k, name in enumerate(Counters.NAMES)}
+# after the takeover time, the ticks a survivor at home takes to decide and
+# report that it sets out again (a tick or two), with room to spare
+_TAKEOVER_SLACK_MS = 2000
 
 
 def percentiles(values):
@@ -116,6 +119,7 @@ class Run:
         self.cmd_spray = np.zeros(n, dtype=bool)
         self.cmd_ms = np.full(n, -(1 << 40), dtype=np.int64)
         self.cmd_timeout_ms = int(round(r.cmd_timeout * 1000))
+        self.takeover_ms = int(round(r.takeover * 1000))
         self.watchdog_stops = [0] * n
         self._watchdog_on = [False] * n
         self.stall_ms = int(round(tm.stall_time * 1000))
@@ -335,9 +339,19 @@ class Run:
         return max(int(home[k]) for k in live) / 1000.0
 
     def finished(self):
+        """Every live robot is home and done, and no robot given up lately
+        can still be taken over: until the takeover time (and a little) has
+        passed since the last one was, its targets may yet be split among
+        the others, who set out again from home (firmware/takeover.py).
+        Ending the run when the last survivor got home would end it before
+        the takeover that would send them out again."""
         home = self.metrics.home_ms
         for k in self._live():
-            if home[k] < 0:
+            if home[k] < 0 or self.states[k] != DONE:
+                return False
+        if self.takeover_ms and self.unresponsive:
+            last = max(self.unresponsive.values())
+            if self.tick * self.tick_ms < last + self.takeover_ms + _TAKEOVER_SLACK_MS:
                 return False
         return True
 

@@ -169,6 +169,10 @@ class Metrics:
 
         # -- homecoming -------------------------------------------------------
         gd = np.hypot(*(pos - self.garages).T)
+        # a robot that set out again (it took over a silent robot's targets,
+        # or went back for targets it had given up beside a body): its time
+        # is that of its next homecoming
+        self.home_ms[(~done) & (gd > self.home_tolerance) & (self.home_ms >= 0)] = -1
         for i in np.flatnonzero(done & (gd <= self.home_tolerance) & (self.home_ms < 0)):
             i = int(i)
             self.home_ms[i] = t_ms
