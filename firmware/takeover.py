@@ -196,11 +196,7 @@ def give(fw):
         return -1
     mine = _all(fw, fw.cfg.robot)
     _split(fw, mine, who)
-    n = 0
-    for m in mine:
-        if not seen(fw, m):
-            n += 1
-    return n
+    return sum(1 for m in mine if not seen(fw, m))
 
 
 def _heard(fw):
