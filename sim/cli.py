@@ -212,7 +212,7 @@ def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock=
          listen=None, external=False, tick_timeout=5.0, ready_timeout=30.0, quiet=False,
          run_id=None, zenoh_config=None, micropython=None):
     from sim.faults.checker import one_line, passed
-    from sim.faults.schedule import needs_zenoh
+    from sim.faults.schedule import needs_processes
     from sim.studies import report
     from sim.running.configs import METHODS
     from sim.running.launcher import run
@@ -229,7 +229,7 @@ def _run(a, scenario_path, method, robots, targets, seed, out, transport, clock=
         _radio(sc, a)
         max_time(sc, getattr(a, "max_time", None))
         sc.add_faults(getattr(a, "fault", []))
-        zenoh_kinds = needs_zenoh(sc.faults)
+        zenoh_kinds = needs_processes(sc.faults)
         if zenoh_kinds and transport != "zenoh":
             raise ScenarioError("fault %s needs robot processes: use --transport zenoh"
                                 % ", ".join(zenoh_kinds))

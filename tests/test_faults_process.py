@@ -103,6 +103,14 @@ def _finished(s, ids=(0, 1, 2, 3)):
     assert s["collisions"] == 0 and s["crop_damage"] == 0
 
 
+def _same_in_process(tmp_path, faults):
+    """A kill or a pause in-process (robots in one process, skipped while
+    down) gives the run the processes over Zenoh gave, byte for byte."""
+    run(_scenario(faults), "itinerary", str(tmp_path / "inproc"), transport="inproc")
+    assert ((tmp_path / "inproc" / "trajectory.csv").read_bytes()
+            == (tmp_path / "trajectory.csv").read_bytes())
+
+
 def test_kill_lockstep(tmp_path):
     s, w = _run(tmp_path, ["kill at=20 robots=1"])
     assert s["unresponsive"] == [1]
@@ -111,6 +119,7 @@ def test_kill_lockstep(tmp_path):
     pos = _positions(tmp_path, 1)
     assert _still(pos, 20000 + CMD_TIMEOUT_MS + TICK_MS, max(pos))
     _nothing_left(w)
+    _same_in_process(tmp_path, ["kill at=20 robots=1"])
 
 
 def test_pause_lockstep(tmp_path):
@@ -124,6 +133,7 @@ def test_pause_lockstep(tmp_path):
     assert _still(pos, 10000 + CMD_TIMEOUT_MS + TICK_MS, 15000)   # the watchdog stopped it
     assert len(w.pids) == 4
     _nothing_left(w)
+    _same_in_process(tmp_path, ["pause at=10 duration=5 robots=0"])
 
 
 def test_restart_lockstep(tmp_path):
@@ -224,7 +234,8 @@ def test_no_namespaces_is_a_one_line_error(tmp_path, monkeypatch):
 
 def test_process_faults_need_zenoh_and_own_processes(tmp_path):
     with pytest.raises(RunError, match="--transport zenoh"):
-        run(_scenario(["pause at=1 duration=1"]), "itinerary", str(tmp_path), transport="inproc")
+        run(_scenario(["restart at=1 duration=1"]), "itinerary", str(tmp_path),
+            transport="inproc")
     with pytest.raises(RunError, match="not with --external"):
         run(_scenario(["kill at=1"]), "itinerary", str(tmp_path), external=True)
 

@@ -266,3 +266,68 @@ def test_a_robot_dying_after_the_others_got_home_is_taken_over(tmp_path):
     again = [e["robot"] for e in events(tmp_path / "dies", "home")
              if e["t_ms"] > t_kill * 1000]
     assert again and len(again) == len(set(again))
+
+
+def _mission(tmp_path, *specs, fw_takeover=None, **load_kw):
+    """A run of the paper field with kill/pause faults in-process; the
+    firmware's takeover time may differ from the scenario's (which the
+    checker goes by), to stand in for a takeover that fails."""
+    sc = load("paper", **load_kw)
+    sc.add_faults(list(specs))
+    fw_sc = sc
+    if fw_takeover is not None:
+        fw_sc = load("paper", **load_kw)
+        fw_sc.robots.takeover = fw_takeover
+    configs = robot_configs(fw_sc, "itinerary")
+    t = InprocTransport(configs)
+    return Run(sc, configs, t, str(tmp_path), "itinerary", picture=False).run()
+
+
+def test_a_killed_robots_targets_are_taken_over_in_process(tmp_path):
+    s = _mission(tmp_path, "kill at=60 robots=1", targets=12, seed=3)
+    v = s["verdict"]
+    assert s["unresponsive"] == [1] and v["safe"] and v["live"], v
+    assert s["targets_sprayed"] == 12 and sum(r["taken_over"] for r in s["per_robot"]) > 0
+
+
+def test_a_takeover_that_fails_is_not_live(tmp_path):
+    # The checker used to put every target a killed robot left down to the
+    # kill, so a takeover that failed passed as live. Here the firmware
+    # never takes over (its takeover time is 0) while the scenario says 30 s:
+    # the dead robot's targets are left with a majority alive and time to
+    # spare -- a liveness violation.
+    s = _mission(tmp_path, "kill at=60 robots=1", targets=12, seed=3, fw_takeover=0.0)
+    v = s["verdict"]
+    left = [u["target"] for u in s["unsprayed"]]
+    assert left and all(u["owner"] == 1 for u in s["unsprayed"])
+    assert v["safe"] and not v["live"]
+    assert sorted(v["unexplained_unsprayed"]) == sorted(left)
+
+
+def test_what_no_takeover_can_cover_is_explained(tmp_path):
+    # takeover off in the scenario: the kill explains what is left
+    sc = load("paper", targets=12, seed=3)
+    sc.robots.takeover = 0.0
+    sc.add_faults(["kill at=60 robots=1"])
+    s = run(sc, "itinerary", str(tmp_path / "off2"), transport="inproc", picture=False)
+    v = s["verdict"]
+    assert v["live"] and s["targets_sprayed"] < 12
+    assert all("takeover off" in w for w in v["explained_unsprayed"].values())
+    # two of four dead: no majority; robot 0 among the dead, so the other
+    # half may not take over either
+    sc = load("paper", targets=12, seed=3)
+    sc.add_faults(["kill at=60 robots=0,1"])
+    s = run(sc, "itinerary", str(tmp_path / "half"), transport="inproc", picture=False)
+    v = s["verdict"]
+    assert v["live"] and s["targets_sprayed"] < 12, v
+    assert any("no majority" in w for w in v["explained_unsprayed"].values())
+
+
+def test_a_robot_paused_to_the_end_is_taken_over(tmp_path):
+    # paused, it is silent but never given up: the others take it over; the
+    # run ends stalled once they are home (it never moves again), and its
+    # homecoming is put down to the pause
+    s = _mission(tmp_path, "pause at=60 robots=2", targets=12, seed=3)
+    v = s["verdict"]
+    assert s["targets_sprayed"] == 12 and v["safe"] and v["live"], v
+    assert s["stalled"] and not s["complete"] and v["violations"] == []

@@ -66,7 +66,7 @@ def test_output_folder_errors_and_reuse(tmp_path):
 
 
 def test_process_faults_need_zenoh(tmp_path):
-    r = ridgelink("run", "paper", "--transport", "inproc", "--fault", "pause at=1 duration=2",
+    r = ridgelink("run", "paper", "--transport", "inproc", "--fault", "restart at=1 duration=2",
                   "--out", tmp_path)
     assert r.returncode == 2 and "needs robot processes" in r.stderr
 

@@ -6,14 +6,24 @@ decide (Jepsen-style):
 
 - `safe`: no collision and no crop damage.
 - `live`: every target sprayed and every robot home, or each target left
-  and each robot not home explained by a fault: its robot was killed, or a
-  fault that takes a robot out of the work (pause, disconnect, GNSS off,
-  stuck or degraded below RTK float) hit it until the end of the run; a
-  target is also explained when such a robot's body stands where it is
-  sprayed from (within the clearance the fleet keeps, 2 1/3 radii, plus
-  the way a dead body may have coasted after its last frame, which the
-  others cannot see: its speed over the motor watchdog's time and two
-  ticks).
+  and each robot not home explained by a fault. A robot not home is
+  explained by a fault that took it out of the work to the end of the run
+  (kill, pause, disconnect, GNSS off, stuck or degraded below RTK float).
+  A target left is explained:
+  - when a robot so taken out stands where it is sprayed from (within the
+    clearance the fleet keeps, 2 1/3 radii, plus the way a dead body may
+    have coasted after its last frame, which the others cannot see: its
+    speed over the motor watchdog's time and two ticks);
+  - when its owner is out of the work but still talks (GNSS off, stuck or
+    degraded): the others hear it, so nobody takes it over;
+  - when its owner fell silent (killed, given up, paused, cut off) and the
+    takeover (firmware/takeover.py) could not cover it: takeover off, the
+    run over before it was due, no majority of talking robots left when
+    it was, a talking taker itself out of the work, limited radio range
+    (a silent robot may be taken to have driven away), max_time reached
+    while the others still worked, or a robot that may have taken the
+    target over falling silent later with no takeover possible for it.
+  A dead robot's target left for any other reason is a takeover failure.
 - `violations`: what went wrong and when: collision, crop_damage, stalled,
   timed_out, unsprayed (unexplained), not_home (unexplained), and broken
   invariants: a corrupted frame some firmware did not reject
@@ -23,11 +33,19 @@ decide (Jepsen-style):
 
 import numpy as np
 
+from firmware.itinerary import DONE
+
 # faults that take a robot out of the work while they last
 DISABLING = ("kill", "pause", "disconnect", "gnss_off", "gnss_stuck", "restart",
              "router_restart")
 # violations of the instrument itself: the run's history cannot be trusted
 INVARIANTS = ("corrupt_accepted", "fault_not_started", "fault_not_ended")
+# faults that make a robot silent to the others (so it can be taken over)
+SILENCING = ("kill", "pause", "disconnect", "restart", "router_restart")
+# after the takeover time, the ticks a survivor at home takes to decide and
+# report that it sets out again (a tick or two), with room to spare: the run
+# goes on so long after a robot is given up (engine.finished)
+TAKEOVER_SLACK_MS = 2000
 
 
 def _disables(f):
@@ -48,6 +66,59 @@ def explanation(run, robot, t_max):
         if f.started and f.hits(robot) and _disables(f) and (f.end_ms is None or f.end_ms >= t_max):
             return f.spec()
     return None
+
+
+def _silent_from(run, robot, t_max):
+    """When `robot` fell silent to the end of the run, or None."""
+    ts = [t for t in (run.killed.get(robot), run.unresponsive.get(robot)) if t is not None]
+    for f in run.faults:
+        if (f.kind in SILENCING and f.started and f.hits(robot)
+                and (f.end_ms is None or f.end_ms >= t_max)):
+            ts.append(f.start_ms)
+    return min(ts) if ts else None
+
+
+def _not_taken_over(run, t_max, why_robot):
+    """robot -> why the takeover could not cover the targets of this robot,
+    silent to the end, or None when it should have (firmware/takeover.py,
+    rule 1: after takeover_ms of silence, by a majority that hears each
+    other, or exactly half with robot 0)."""
+    t_end = run.tick * run.tick_ms
+    silent = {i: _silent_from(run, i, t_max) for i in run.ids}
+    fleet = len(run.ids)
+    out = {}
+    for i, t_s in silent.items():
+        if t_s is None:
+            continue
+        t_due = t_s + run.takeover_ms
+        talking = [k for k in run.ids if silent[k] is None or silent[k] > t_due]
+        idle = [k for k in talking if silent[k] is None and why_robot[k] is not None]
+        working = [k for k in talking
+                   if run.metrics.home_ms[run.ids.index(k)] < 0
+                   or run.states[run.ids.index(k)] != DONE]
+        if not run.takeover_ms:
+            out[i] = "takeover off"
+        elif run.sc.radio.range > 0:
+            out[i] = "radio range limited: it may be taken to have driven away"
+        elif t_end < t_due + TAKEOVER_SLACK_MS:
+            out[i] = "the run ended before its takeover was due at %.1f s" % (t_due / 1000.0)
+        elif 2 * len(talking) < fleet or (2 * len(talking) == fleet and run.ids[0] not in talking):
+            out[i] = "no majority left to take it over at %.1f s" % (t_due / 1000.0)
+        elif idle:
+            out[i] = "robot %d, out of the work (%s), may hold it" % (idle[0], why_robot[idle[0]])
+        elif t_end >= t_max and working:
+            out[i] = "max_time reached while robot %d still worked" % working[0]
+        else:
+            out[i] = None
+    # what a robot took over passes on when it falls silent in turn
+    for i, t_s in silent.items():
+        if t_s is None or out[i] is not None:
+            continue
+        for k, t_k in silent.items():
+            if t_k is not None and t_k >= t_s and k != i and out[k] is not None:
+                out[i] = "robot %d may have taken it over, then fell silent (%s)" % (k, out[k])
+                break
+    return {i: w for i, w in out.items() if silent[i] is not None}
 
 
 def _blockers(run, why_robot):
@@ -88,12 +159,18 @@ def verdict(run, summary):
     t_max = run.max_ticks * run.tick_ms
     why_robot = {i: explanation(run, i, t_max) for i in run.ids}
     blocker = _blockers(run, why_robot)
+    untaken = _not_taken_over(run, t_max, why_robot)
     unexplained, explained = [], {}
     for t in range(len(run.targets)):
         if m.sprayed[t]:
             continue
         owner = run.owners[t]
-        why = why_robot.get(owner) or blocker.get(t)
+        why = blocker.get(t)
+        if why is None and why_robot.get(owner) is not None:
+            if owner not in untaken:
+                why = why_robot[owner]          # it talks: nobody takes it over
+            elif untaken[owner] is not None:
+                why = "%s; %s" % (why_robot[owner], untaken[owner])
         if why is None:
             unexplained.append(t)
         else:

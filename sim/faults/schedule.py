@@ -24,8 +24,11 @@ GNSS = ("gnss_off", "gnss_stuck", "gnss_wrong", "gnss_degraded", "gnss_noise",
 PROCESS = ("kill", "pause", "restart")
 TRANSPORT = ("disconnect", "router_restart")
 KINDS = RADIO + GNSS + PROCESS + TRANSPORT
-# kinds that need robot processes over Zenoh
+# kinds that act on robot processes or their Zenoh links (the sim calls the
+# transport for them)
 ZENOH_ONLY = PROCESS + TRANSPORT
+# of those, the kinds the in-process transport does too (sim/running/transport.py)
+INPROC_TOO = ("kill", "pause")
 
 COMMON = ("kind", "at", "duration", "robots")
 
@@ -310,5 +313,10 @@ def _groups(v, count, err, where):
 
 
 def needs_zenoh(faults):
-    """The kinds in `faults` that need robot processes over Zenoh."""
+    """The kinds in `faults` that act on robot processes over Zenoh."""
     return sorted({f.kind for f in faults if f.kind in ZENOH_ONLY})
+
+
+def needs_processes(faults):
+    """The kinds in `faults` that only robot processes over Zenoh can take."""
+    return sorted({f.kind for f in faults if f.kind in ZENOH_ONLY and f.kind not in INPROC_TOO})

@@ -48,9 +48,6 @@ DECISIONS = {"defer_1a": "1a", "defer_1b": "1b", "wait_1": "1_wait", "stop_2": "
              "stop_other": "other", "head_on": "head_on", "back_off": "back_off",
              "vo_adjust": "vo_adjust", "claim_wait": "claim"}
 _CIDX = {name: k for k, name in enumerate(Counters.NAMES)}
-# after the takeover time, the ticks a survivor at home takes to decide and
-# report that it sets out again (a tick or two), with room to spare
-_TAKEOVER_SLACK_MS = 2000
 
 
 def percentiles(values):
@@ -273,7 +270,7 @@ class Run:
         working = [j for j in self._live() if home[j] < 0]
         b = self.bodies
         waiting_out = any(f.started and not f.ended and f.end_ms is not None
-                          for f in self.faults)
+                          for f in self.faults) or self._takeover_pending(t_ms)
         if waiting_out or any(b.speed[j] > 0 or b.turning[j] or spray[j] for j in working):
             self.moved_ms = t_ms
         elif working and t_ms - self.moved_ms >= self.stall_ms:
@@ -288,6 +285,18 @@ class Run:
                                        "RTK fixed or float (GGA quality 4 or 5)"
                                        % ",".join(str(i) for i in no_fix))
             self.files.event(dict(self.stalled))
+
+    def _takeover_pending(self, t_ms, faults=True):
+        """A robot fell silent (given up, or, with `faults`, cut off by a
+        fault) so lately that the others may yet take it over and set out
+        again."""
+        if not self.takeover_ms:
+            return False
+        wait = self.takeover_ms + checker.TAKEOVER_SLACK_MS
+        since = list(self.unresponsive.values())
+        if faults:
+            since += [f.start_ms for f in self.faults if f.started and f.kind in checker.SILENCING]
+        return any(t_ms - t < wait for t in since)
 
     def _give_up(self, j, t_ms, why):
         i = self.ids[j]
@@ -349,11 +358,7 @@ class Run:
         for k in self._live():
             if home[k] < 0 or self.states[k] != DONE:
                 return False
-        if self.takeover_ms and self.unresponsive:
-            last = max(self.unresponsive.values())
-            if self.tick * self.tick_ms < last + self.takeover_ms + _TAKEOVER_SLACK_MS:
-                return False
-        return True
+        return not self._takeover_pending(self.tick * self.tick_ms, faults=False)
 
     def run(self):
         t0 = time.monotonic()

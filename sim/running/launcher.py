@@ -20,7 +20,7 @@ import time
 from gateway import zconf
 from sim.faults import netns
 from sim.faults.processes import FaultActions
-from sim.faults.schedule import needs_zenoh
+from sim.faults.schedule import needs_processes
 from sim.running.configs import robot_configs
 from sim.running.engine import Run
 from sim.running.router_process import RouterProcess
@@ -189,9 +189,9 @@ def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=N
     faults = list(getattr(scenario, "faults", None) or [])
     kinds = {f.kind for f in faults}
     if transport == "inproc":
-        if needs_zenoh(faults):
+        if needs_processes(faults):
             raise RunError("fault %s needs robot processes: use --transport zenoh"
-                           % ", ".join(needs_zenoh(faults)))
+                           % ", ".join(needs_processes(faults)))
         if clock != "lockstep":
             raise RunError("--transport inproc runs lockstep only")
         t = InprocTransport(configs, micropython, image)

@@ -74,6 +74,7 @@ class InprocTransport:
         # pseudo-terminal, through the serial link (gateway/board_runner.py)
         self.runners = {}
         self.boards = []
+        self.dead, self.down = set(), {}
         try:
             for c in configs:
                 if c["robot"] in micropython:
@@ -95,6 +96,8 @@ class InprocTransport:
     def exchange(self, tick, sim_ms, inputs, wait=True):
         out = {}
         for i in sorted(inputs):
+            if i in self.dead:
+                continue
             nmea, rx = inputs[i]
             try:
                 out[i] = self.runners[i].step(tick, sim_ms, nmea, rx)
@@ -105,18 +108,28 @@ class InprocTransport:
     def gone(self):
         return set()
 
-    # process and transport faults need robot processes (launcher refuses them)
+    # kill and pause act on the robots here as on processes: a killed robot
+    # is ticked no more, a paused one misses the ticks while it lasts (as a
+    # stopped process does); the other process and transport faults need
+    # robot processes (the launcher refuses them)
     def fault_start(self, fault):
-        pass
+        ids = sorted(self.runners) if fault.robots is None else fault.robots
+        for i in ids:
+            if fault.kind == "kill":
+                self.dead.add(i)
+            elif fault.kind == "pause":
+                self.down[i] = self.down.get(i, 0) + 1
 
     def fault_end(self, fault):
-        pass
+        if fault.kind == "pause":
+            for i in sorted(self.runners) if fault.robots is None else fault.robots:
+                self.down[i] -= 1
 
     def offline(self):
-        return set()
+        return {i for i, n in self.down.items() if n > 0} - self.dead
 
     def killed(self):
-        return set()
+        return set(self.dead)
 
     def close(self):
         for b in self.boards:
