@@ -72,15 +72,16 @@ def test_killed_robot_process(tmp_path):
         box["procs"] = procs
 
     def progress(r):
-        # kill robot 1 once the fleet is busy in the field, while it drives:
-        # killed as a spray of its ends (tick 401 of this run), whether the
-        # spray counts depends on where between two ticks the signal lands
-        # (and one cut short is under its body, where nobody can spray it)
+        # kill robot 1 once the fleet is busy in the field, while it drives
+        # (called after every tick: lockstep, robot 1 has answered and waits
+        # for the next tick, so the kill lands at the same tick on any
+        # machine; by the wall clock it depended on the machine's speed)
         if r.tick > 400 and "killed" not in box and not r.cmd_spray[1] and r.cmd_v[1].any():
             os.kill(box["procs"].pids()[1], KILL)
             box["killed"] = r.tick
 
-    s = run(sc, "itinerary", str(tmp_path), on_started=started, progress=progress)
+    s = run(sc, "itinerary", str(tmp_path), on_started=started, progress=progress,
+            progress_every_s=0)
     assert "killed" in box
     assert s["unresponsive"] == [1]
     assert not s["complete"]

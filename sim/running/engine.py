@@ -62,7 +62,7 @@ def percentiles(values):
 
 class Run:
     def __init__(self, scenario, configs, transport, out_dir, method, clock="lockstep",
-                 progress=None, picture=True, record=False):
+                 progress=None, picture=True, record=False, progress_every_s=0.5):
         self.sc = scenario
         self.configs = configs
         self.ids = [c["robot"] for c in configs]
@@ -70,6 +70,7 @@ class Run:
         self.method = method
         self.clock = clock
         self.progress = progress
+        self.progress_every_s = progress_every_s     # wall time; 0: after every tick
         self.picture = picture          # False: no field.png (benchmarks)
         f, r, tm = scenario.field, scenario.robots, scenario.timing
         self.tick_ms = configs[0]["tick_ms"]
@@ -374,7 +375,7 @@ class Run:
                 if self.clock == "realtime":
                     wall_next += self.tick_s
                     time.sleep(max(0.0, wall_next - time.monotonic()))
-                if self.progress and time.monotonic() - last_report > 0.5:
+                if self.progress and time.monotonic() - last_report >= self.progress_every_s:
                     last_report = time.monotonic()
                     self.progress(self)
             if self.forwarding:

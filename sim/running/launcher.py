@@ -177,11 +177,12 @@ def _joined(n):
 def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=None,
         external=False, tick_timeout_s=5.0, ready_timeout_s=30.0, progress=None,
         on_started=None, run_id=None, zenoh_config=None, picture=True, micropython=(),
-        image=None, record=False):
+        image=None, record=False, progress_every_s=0.5):
     """One run; returns its summary dict. Writes the run files into out_dir
     (field.png only with picture=True, run.mcap only with record=True). micropython: ids of robots to run
     as the unix-port MicroPython behind a serial link (or "all"); image: how
-    they run (gateway.board_image.Image: heap, .mpy files)."""
+    they run (gateway.board_image.Image: heap, .mpy files). progress(run) is
+    called every progress_every_s of wall time (0: after every tick)."""
     os.makedirs(out_dir, exist_ok=True)
     configs = robot_configs(scenario, method)
     ids = [c["robot"] for c in configs]
@@ -197,7 +198,7 @@ def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=N
         t = InprocTransport(configs, micropython, image)
         try:
             return Run(scenario, configs, t, out_dir, method, clock, progress, picture,
-                       record).run()
+                       record, progress_every_s).run()
         finally:
             t.close()
     if external and kinds & set(OWN_PROCESSES):
@@ -259,7 +260,8 @@ def run(scenario, method, out_dir, transport="zenoh", clock="lockstep", listen=N
             on_started(run_id, listen, procs)
         zt.wait_ready(ready_timeout_s, procs.all_running if procs else (lambda: True),
                       joined=_joined(len(ids)) if external else None)
-        r = Run(scenario, configs, zt, out_dir, method, clock, progress, picture, record)
+        r = Run(scenario, configs, zt, out_dir, method, clock, progress, picture, record,
+                progress_every_s)
         summary = r.run()
         summary["run_id"] = run_id
         return summary
