@@ -91,8 +91,47 @@ def _side_overlap(plm, a, b, sep, side):
     _r[3] = _r[1]
     if not _iv(plm, b, side):
         return False
-    return (cell_t(plm, _r[2]) - cell_t(plm, _r[1]) < sep
-            and cell_t(plm, _r[0]) - cell_t(plm, _r[3]) < sep)
+    if not (cell_t(plm, _r[2]) - cell_t(plm, _r[1]) < sep
+            and cell_t(plm, _r[0]) - cell_t(plm, _r[3]) < sep):
+        return False
+    if _one_lane(plm, a, b):
+        return True
+    _q[0] = side
+    _q[1] = sep
+    return _crosses(plm, a, 0) or _crosses(plm, b, 2)
+
+
+_q = [0, 0]             # _side_overlap's side and sep, for _crosses
+
+
+def _one_lane(plm, a, b):
+    # Are both ways on one lane? Ways home run on the home lane (if the
+    # field has one), other ways on the lane; a crossing round the field's
+    # end counts as on both.
+    return not plm.home_lane or a.sides == 3 or b.sides == 3 or a.into == b.into
+
+
+def _crosses(plm, it, k):
+    # One way home on the home lane, one on the lane (a's cells in _r[2..3],
+    # b's in _r[0..1]): they meet only where one crosses the other's lane,
+    # at the cell its robot stands at -- the one homing on its way out of
+    # its row across the lane, the other on its way in from its garage
+    # across the home lane. Is it's robot yet to cross the other lane at a
+    # cell of _r[k..k+1] (within sep)?
+    if not _yet(plm, it):
+        return False
+    t = cell_t(plm, it.hi if it.ldir else it.lo)
+    return cell_t(plm, _r[k]) - t < _q[1] and t - cell_t(plm, _r[k + 1]) < _q[1]
+
+
+def _yet(plm, it):
+    # homing: until a corridor beyond the lane; else until a corridor
+    # inside the home lane (from its garage)
+    d = plm.s_of(it.x, it.y)
+    d = -d if _q[0] == 0 else d - plm.length
+    if it.into:
+        return d > plm.home_lane - _q[1]
+    return d < plm.lane + _q[1]
 
 
 def way(fw, i):
@@ -171,7 +210,7 @@ def spur(fw, gs):
     0 for a garage nearer the lane than that."""
     plm = fw.plm
     side = side_of(plm, gs)
-    out = lane_s(plm, side, fw.cfg.lane_offset) - gs
+    out = lane_s(plm, side, fw.cfg.home_lane or fw.cfg.lane_offset) - gs
     if side:
         out = -out
     out -= fw.corridor

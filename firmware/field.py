@@ -35,6 +35,8 @@ class PointLineMap:
         self.ax = ax
         self.ay = ay
         self.length = length              # mm, |A1B1|
+        self.lane = 0                     # the lanes (mm beyond the row ends),
+        self.home_lane = 0                # set by the firmware's Config
         self.spacing = int(spacing)
         self.rows = int(rows)
         # Q20 unit vector along A->B, from the length to 2**-20 mm (not the

@@ -121,32 +121,47 @@ def lane_s(plm, side, lane):
     return -lane if side == SIDE_A else plm.length + lane
 
 
+def home_lane(lane, radius, headland, beyond):
+    """Where the home lane runs (mm beyond the row ends), or 0 for none.
+    Robots on their way home drive on a lane of their own a corridor and
+    0.1 m further out than the lane (so the two pass a corridor apart),
+    where the headland holds a disc there and every garage lies a corridor
+    beyond it (`beyond`: the least distance of a garage beyond the row
+    ends of its side), so that a robot homing leaves the lane traffic as
+    it leaves its row, and costs no way: its garage is further out still.
+    (Beyond the paper; README, "The home lane".)"""
+    corridor = 2 * radius + radius // 3
+    h = lane + corridor + 100
+    if h + radius > headland or beyond < h + corridor:
+        return 0
+    return h
+
+
 def entry_side(direction):
     return SIDE_A if direction == A_TO_B else SIDE_B
 
 
-def transition(plm, s0, t0, side1, t1, lane):
+def transition(plm, s0, t0, side1, t1, lane, lane1=0):
     """Transition path from (s0, t0), outside the rows, to the lane point of
     side1 at offset t1. On the other side of the field it goes round the
-    nearer end of the field (outside the first or the last row)."""
+    nearer end of the field (outside the first or the last row). On side1
+    it runs `lane1` mm out (0: `lane`), on the side it starts on `lane`."""
     side0 = side_of(plm, s0)
+    l1 = lane_s(plm, side1, lane1 or lane)
+    if side0 == side1:
+        return [(l1, t0), (l1, t1)]
+    below = -plm.spacing
+    above = plm.rows * plm.spacing
+    te = below if abs(t0 - below) + abs(t1 - below) <= abs(t0 - above) + abs(t1 - above) else above
     l0 = lane_s(plm, side0, lane)
-    pts = [(l0, t0)]
-    if side0 != side1:
-        below = -plm.spacing
-        above = plm.rows * plm.spacing
-        te = below if abs(t0 - below) + abs(t1 - below) <= abs(t0 - above) + abs(t1 - above) else above
-        l1 = lane_s(plm, side1, lane)
-        pts.append((l0, te))
-        pts.append((l1, te))
-    pts.append((lane_s(plm, side1, lane), t1))
-    return pts
+    return [(l0, t0), (l0, te), (l1, te), (l1, t1)]
 
 
-def route(plm, paths, start, garage, lane, first_row=0):
+def route(plm, paths, start, garage, lane, first_row=0, home_lane=0):
     """Waypoints for `paths` from field point `start` (s, t) and home to
     `garage` (s, t): [(s, t, kind, row), ...]. `first_row` is the row the
-    robot is leaving (0 = none), so the first transition knows it."""
+    robot is leaving (0 = none), so the first transition knows it. The way
+    home runs on the lane `home_lane` mm out (0: `lane`)."""
     out = []
     s, t = start
     for lp in paths:
@@ -164,7 +179,7 @@ def route(plm, paths, start, garage, lane, first_row=0):
         t = tj
         out.append((s, t, WP_OUT, lp.row))
     gs, gt = garage
-    for p in transition(plm, s, t, side_of(plm, gs), gt, lane):
+    for p in transition(plm, s, t, side_of(plm, gs), gt, lane, home_lane):
         out.append((p[0], p[1], WP_LANE, 0))
     out.append((gs, gt, WP_GARAGE, 0))
     return out

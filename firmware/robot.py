@@ -117,7 +117,7 @@ class Config:
                  first_direction=None, max_delay_ms=1000, settle_ms=None,
                  lane_claims=True, radio_range_mm=0, gone_ms=30000, coast_ms=300,
                  adaptive=False, turn_ms=0, mission=None, owners=None, fleet=0,
-                 takeover_ms=0):
+                 takeover_ms=0, home_lane=0):
         self.robot = robot
         self.priority = priority
         self.plm = plm
@@ -135,6 +135,11 @@ class Config:
         # The lane runs outside the crop (disc clear of the row ends); detour
         # lanes lie further out, one disc diameter plus margin apart.
         self.lane_offset = lane_offset if lane_offset else radius + (2 * radius) // 3
+        # the lane robots on their way home take (plan.home_lane; the same
+        # for the whole fleet, so every robot knows which lane a claim is on)
+        self.home_lane = home_lane
+        plm.lane = self.lane_offset
+        plm.home_lane = home_lane
         self.detour_step = detour_step if detour_step else max(
             2 * radius + radius // 2, (headland - self.lane_offset) // 2)
         self.detour_distance = detour_distance if detour_distance else 2 * safe_distance
@@ -567,7 +572,7 @@ class Firmware:
         # by the lanes too, never straight across the crop.
         if todo or lead is not None or hypot(s0 - self.gs, t0 - self.gt) > self.cfg.radius:
             wps = route(self.plm, todo, (s0, t0), (self.gs, self.gt),
-                        self.cfg.lane_offset)
+                        self.cfg.lane_offset, 0, self.cfg.home_lane)
         else:
             wps = [(self.gs, self.gt, WP_GARAGE, 0)]
         dirs = {}
@@ -746,7 +751,7 @@ class Firmware:
 
     def _plan_ms(self, paths, start, home):
         c = self.cfg
-        return route_ms(route(self.plm, paths, start, home, c.lane_offset),
+        return route_ms(route(self.plm, paths, start, home, c.lane_offset, 0, c.home_lane),
                         start[0], start[1], c.speed, c.turn_ms)
 
     def _wait_cheaper(self):

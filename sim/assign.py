@@ -35,7 +35,7 @@ def _paths_time(cfg, paths, n_targets, turn_rate_deg):
     plm = cfg.plm
     gs = plm.s_of(cfg.garage[0], cfg.garage[1])
     gt = plm.t_of(cfg.garage[0], cfg.garage[1])
-    wps = route(plm, paths, (gs, gt), (gs, gt), cfg.lane_offset)
+    wps = route(plm, paths, (gs, gt), (gs, gt), cfg.lane_offset, 0, cfg.home_lane)
     length = 0.0
     turns = 0.0
     s, t, heading = gs, gt, None

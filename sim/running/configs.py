@@ -1,4 +1,6 @@
 """Robot configurations (firmware units) built from a scenario and a method."""
+from firmware.field import PointLineMap
+from firmware.plan import home_lane
 
 METHODS = ("itinerary", "adaptive", "none", "single", "rvo", "orca")
 
@@ -14,6 +16,7 @@ def robot_configs(sc, method):
         raise ValueError("unknown method %r (choose from %s)" % (method, ", ".join(METHODS)))
     f, r, tg, tm = sc.field, sc.robots, sc.targets, sc.timing
     n = 1 if method == "single" else r.count
+    home = _home_lane(sc, n) if r.home_lane else 0
     out = []
     for i in range(n):
         mine = [p for p, o in zip(tg.points, tg.owners) if method == "single" or o == i]
@@ -47,5 +50,22 @@ def robot_configs(sc, method):
             "takeover_ms": _mm(r.takeover),
             # a quarter turn in place (the adaptive method's cost of a corner)
             "turn_ms": int(round(90000.0 / r.turn_rate)),
+            # the lane robots take home, the same for every robot (0: none)
+            "home_lane": home,
         })
     return out
+
+
+def _home_lane(sc, n):
+    """firmware.plan.home_lane for the fleet: every garage must lie beyond
+    it (the least distance of the first n garages beyond their row ends)."""
+    f, r = sc.field, sc.robots
+    plm = PointLineMap((_mm(f.a1[0]), _mm(f.a1[1])), (_mm(f.b1[0]), _mm(f.b1[1])),
+                       _mm(f.spacing), f.rows)
+    beyond = None
+    for g in r.garage[:n]:
+        s = plm.s_of(_mm(g[0]), _mm(g[1]))
+        d = max(-s, s - plm.length)
+        beyond = d if beyond is None else min(beyond, d)
+    radius = _mm(r.radius)
+    return home_lane(radius + (2 * radius) // 3, radius, _mm(f.headland), beyond or 0)

@@ -438,6 +438,9 @@ class Run:
         out = {
             "method": self.method, "seed": self.sc.seed, "scenario": self.sc.name,
             "robots": n, "transport": self.transport.name, "clock": self.clock,
+            # where the ways home ran ([robots] home_lane; None: on the lane)
+            "home_lane_m": (self.configs[0].get("home_lane", 0) / 1000.0
+                            if self.configs[0].get("home_lane") else None),
             "makespan_s": m.makespan_ms / 1000.0 if m.makespan_ms >= 0 else None,
             # every robot still running home (those killed or given up left
             # out): the makespan of a run that lost robots

@@ -336,3 +336,108 @@ def test_a_robot_drives_up_to_a_held_claim_it_yields_to():
     ts = [e[j][2] for e in log[k:] if e[j][1]]
     assert max(ts) - min(ts) >= 1000
     assert w.min_dist >= 2 * RADIUS + 300
+
+
+# -- the home lane ---------------------------------------------------------------------
+
+HOME = 1300                 # plan.home_lane for the paper field's defaults
+
+
+def test_the_home_lane_is_laid_where_there_is_room():
+    from firmware.plan import home_lane
+    # lane 0.5 m, a corridor (0.7 m) and 0.1 m further out; garages 2.5 m out
+    assert home_lane(500, RADIUS, 2000, 2500) == HOME
+    assert home_lane(500, RADIUS, 1500, 2500) == 0      # no room for a disc there
+    assert home_lane(500, RADIUS, 2000, 1900) == 0      # a garage within a corridor of it
+    assert home_lane(500, RADIUS, 2000, 2000) == HOME
+
+
+def test_the_way_home_runs_on_the_home_lane_at_no_cost():
+    from firmware.plan import LocalPath, route, route_ms, WP_GARAGE
+    plm = paper_map()
+    garage = (A_GARAGE, plm.row_t(2))
+    # rows 9 and 10: out of row 10 at its A end, then home
+    paths = [LocalPath(9, 0, [(5000, y(9))]), LocalPath(10, 1, [(5000, y(10))])]
+    inner = route(plm, paths, garage, garage, 500)
+    home = route(plm, paths, garage, garage, 500, 0, HOME)
+    k = [w[2] for w in home].index(WP_GARAGE)
+    assert home[k - 1][0] == -HOME and home[k - 2][0] == -HOME     # along the home lane
+    assert [w[:2] for w in home[:k - 2]] == [w[:2] for w in inner[:k - 2]]
+    ms = [route_ms(r, garage[0], garage[1], 500, 1000) for r in (inner, home)]
+    assert ms[0] == ms[1]                   # the garage is further out: no way lost
+    # home from the B side: round the field's end, on the home lane only on
+    # the garage's side
+    home = route(plm, paths[:1], garage, garage, 500, 0, HOME)
+    lanes = sorted({w[0] for w in home if w[2] not in (WP_GARAGE,) and (w[0] < 0 or w[0] > 16000)})
+    assert lanes == [-HOME, -500, 16500], lanes
+
+
+def _at(it, s, t):
+    # the claimant stands at (s, t) on the paper map (s = x, t = y + 9000)
+    it.x = s
+    it.y = t - 9000
+    return it
+
+
+def home_map():
+    plm = paper_map()
+    plm.lane, plm.home_lane = 500, HOME
+    return plm
+
+
+def test_claims_on_the_two_lanes_meet_only_where_one_crosses_the_other():
+    plm = home_map()
+    sep = 700
+    up = claim(1, 4, 14, ldir=0)            # out of row 4 up the lane into row 14
+    up.into = 1
+    _at(up, -500, plm.row_t(4))             # on the lane
+    down = claim(1, 1, 11, ldir=1)          # out of row 11 home down to cell 1
+    _at(down, -HOME, plm.row_t(9))          # on the home lane at cell 9
+    assert not claims.overlap(plm, up, down, sep) and not claims.overlap(plm, down, up, sep)
+    _at(down, 300, plm.row_t(11))           # still in its row: to cross the lane at 11
+    down.hi = 11
+    assert claims.overlap(plm, up, down, sep) and claims.overlap(plm, down, up, sep)
+    _at(down, -900, plm.row_t(11))          # crossing: not yet a corridor beyond the lane
+    assert claims.overlap(plm, up, down, sep)
+    _at(down, -HOME, plm.row_t(11))
+    assert not claims.overlap(plm, up, down, sep)
+    # one leaving its garage crosses the home lane at its garage's cell
+    out = claim(1, 3, 8, ldir=0)
+    out.into = 1
+    _at(out, A_GARAGE, plm.row_t(3))
+    assert claims.overlap(plm, out, down, sep) and claims.overlap(plm, down, out, sep)
+    out.lo = 13
+    out.hi = 15
+    _at(out, A_GARAGE, plm.row_t(13))       # beyond the homing way's cells
+    assert not claims.overlap(plm, out, down, sep)
+    # two ways home share the home lane, two ways to rows the lane
+    other = claim(1, 5, 7, ldir=1)
+    _at(other, -HOME, plm.row_t(7))
+    assert claims.overlap(plm, down, other, sep)
+    # without a home lane every way is on the one lane
+    assert claims.overlap(paper_map(), up, down, sep)
+
+
+def test_a_robot_is_granted_its_way_past_one_homing_on_the_home_lane():
+    # U at its gate in row 4 wants up the lane to row 14; D, with right of
+    # way, holds its way home from row 11 down to its garage at cell 1. On
+    # one lane U waits for all of D's way; with the home lane only while D
+    # is still to cross the lane out of its row.
+    for home, still_in_row, granted in ((HOME, False, 1), (HOME, True, 0), (0, False, 0)):
+        w = World()
+        u = w.add(0, 1, [(8000, y(14))], (A_GARAGE, y(6)), home_lane=home)
+        w.add(1, 0, [(8000, y(11))], (A_GARAGE, y(1)), home_lane=home)
+        fw = u.fw
+        fw.s, fw.t = 300, fw.plm.row_t(4)
+        fw.me.sides, fw.me.lo, fw.me.hi, fw.me.ldir, fw.me.into = 1, 4, 14, 0, 1
+        fw.way_mm = 11500                       # (claims.way: 10 m up, out and in)
+        _at(fw.me, 300, fw.plm.row_t(4))
+        it = claim(1, 1, 11 if still_in_row else 9, ldir=1, held=1)
+        it.robot, it.seq, it.state = 1, 1, 1
+        if still_in_row:
+            _at(it, 300, fw.plm.row_t(11))
+        else:
+            _at(it, -HOME if home else -500, fw.plm.row_t(9))
+        fw.peers.update(it, 0, fw.plm)
+        fw.now = 0
+        assert claims.free(fw) == granted, (home, still_in_row)

@@ -1,0 +1,64 @@
+"""The home lane ([robots] home_lane, README "The home lane"): ways home on a
+lane of their own, a corridor further out than the lane, where the field
+has room; off by default."""
+import copy
+
+import pytest
+
+from sim.running.configs import robot_configs
+from sim.running.launcher import run
+from sim.scenario import ScenarioError, from_dict, load
+
+
+def test_off_by_default_and_laid_only_where_there_is_room():
+    sc = load("paper")
+    assert not sc.robots.home_lane
+    assert {c["home_lane"] for c in robot_configs(sc, "itinerary")} == {0}
+    sc.robots.home_lane = True
+    # lane 0.5 m beyond the row ends, then a corridor (0.7 m) and 0.1 m
+    assert {c["home_lane"] for c in robot_configs(sc, "itinerary")} == {1300}
+    narrow = copy.deepcopy(sc)
+    narrow.field.headland = 1.5                 # no disc's room out there
+    assert {c["home_lane"] for c in robot_configs(narrow, "itinerary")} == {0}
+    near = copy.deepcopy(sc)
+    near.robots.garage[2] = (-1.8, -2.0)        # a garage within a corridor of it
+    assert {c["home_lane"] for c in robot_configs(near, "itinerary")} == {0}
+
+
+def test_a_bad_value_is_a_one_line_error():
+    with pytest.raises(ScenarioError) as e:
+        from_dict({"robots": {"home_lane": "yes"}})
+    assert "home_lane" in str(e.value) and "true or false" in str(e.value)
+    assert "\n" not in str(e.value)
+
+
+def test_robots_homing_on_their_lane_pass_the_others_sooner(tmp_path):
+    # seed 8, 35 targets: on one lane a robot going up the lane from row 9
+    # waited 16.7 s in its row for one homing down from row 15 to its garage
+    sc = load("paper", targets=35, seed=8)
+    one = run(sc, "itinerary", str(tmp_path / "one"), transport="inproc", picture=False)
+    sc.robots.home_lane = True
+    two = run(sc, "itinerary", str(tmp_path / "two"), transport="inproc", picture=False)
+    assert two["home_lane_m"] == 1.3 and one["home_lane_m"] is None
+    for s in (one, two):
+        assert s["complete"] and s["verdict"]["safe"] and s["verdict"]["live"]
+        assert s["min_distance_m"] >= 0.6
+    assert two["makespan_s"] < one["makespan_s"]
+    assert two["avoidance"]["claim"] < one["avoidance"]["claim"]
+
+
+@pytest.mark.xfail(strict=True, reason="a body on the home lane walls in the robots homing "
+                   "behind it: the lane needs a bit in the frame (README, The home lane)")
+def test_a_body_on_the_home_lane_is_passed(tmp_path):
+    # test_coordination's dead-on-the-lane case (chaos run 94 of
+    # 2026-12-17) with the home lane: robot 0 is killed on its way home, on
+    # the home lane; robots 1 and 2 stop behind its body for good
+    sc = load("paper", seed=95)
+    sc.robots.home_lane = True
+    sc.add_faults(["range at=130.8 duration=25 robots=1,2,3 range=4.43",
+                   "delay at=26.9 duration=54.2 robots=0,1 delay=0.726 jitter=0.431",
+                   "kill at=233.8 robots=0",
+                   "pause at=231.3 duration=11.9 robots=0,1,2,3"])
+    s = run(sc, "itinerary", str(tmp_path), transport="inproc", picture=False)
+    assert s["verdict"]["safe"]
+    assert s["verdict"]["live"], s["verdict"]["violations"]
