@@ -105,33 +105,56 @@ _q = [0, 0]             # _side_overlap's side and sep, for _crosses
 
 
 def _one_lane(plm, a, b):
-    # Are both ways on one lane? Ways home run on the home lane (if the
-    # field has one), other ways on the lane; a crossing round the field's
-    # end counts as on both.
-    return not plm.home_lane or a.sides == 3 or b.sides == 3 or a.into == b.into
+    # Are both ways on one lane? A way on the home lane says so in its
+    # frame (`lane`); a crossing round a field's end counts as on both.
+    return not plm.home_lane or a.sides == 3 or b.sides == 3 or a.lane == b.lane
 
 
 def _crosses(plm, it, k):
-    # One way home on the home lane, one on the lane (a's cells in _r[2..3],
-    # b's in _r[0..1]): they meet only where one crosses the other's lane,
-    # at the cell its robot stands at -- the one homing on its way out of
-    # its row across the lane, the other on its way in from its garage
-    # across the home lane. Is it's robot yet to cross the other lane at a
-    # cell of _r[k..k+1] (within sep)?
-    if not _yet(plm, it):
-        return False
-    t = cell_t(plm, it.hi if it.ldir else it.lo)
+    # One way on the home lane, one on the lane (a's cells in _r[2..3], b's
+    # in _r[0..1]): they meet only where one crosses the other's lane --
+    # where its robot stands, while it is yet to cross (out of its row onto
+    # the home lane; in from its garage onto the lane), and at the end of
+    # its way if that lies across the other lane (a way home on the lane
+    # ends at a garage beyond the home lane). Does `it` cross at a cell of
+    # _r[k..k+1] (within sep)?
+    if _yet(plm, it) and _in(plm, it.hi if it.ldir else it.lo, k):
+        return True
+    return it.lane == it.into and _in(plm, it.lo if it.ldir else it.hi, k)
+
+
+def _in(plm, c, k):
+    t = cell_t(plm, c)
     return cell_t(plm, _r[k]) - t < _q[1] and t - cell_t(plm, _r[k + 1]) < _q[1]
 
 
 def _yet(plm, it):
-    # homing: until a corridor beyond the lane; else until a corridor
-    # inside the home lane (from its garage)
+    # on the home lane: until a corridor beyond the lane; on the lane:
+    # until a corridor inside the home lane (from its garage)
     d = plm.s_of(it.x, it.y)
     d = -d if _q[0] == 0 else d - plm.length
-    if it.into:
-        return d > plm.home_lane - _q[1]
-    return d < plm.lane + _q[1]
+    if it.lane:
+        return d < plm.lane + _q[1]
+    return d > plm.home_lane - _q[1]
+
+
+def home_clear(fw):
+    """Is the home lane free of bodies taken for dead (on my garage's
+    side)? A robot takes its way home on the lane when it is not: a body on
+    the home lane would wall it in (it cannot detour round it on a lane its
+    claim does not hold). Decided when the way home is posted, and said in
+    its frame (`lane`), so every robot knows which lane the claim is on."""
+    p = fw.peers
+    for i in range(p.n):
+        if p.gone(i, fw.now) and _on_home_lane(fw, p.s[i]):
+            return False
+    return True
+
+
+def _on_home_lane(fw, s):
+    d = -s if side_of(fw.plm, fw.gs) == 0 else s - fw.plm.length
+    d -= fw.cfg.home_lane
+    return -fw.corridor < d < fw.corridor
 
 
 def way(fw, i):
@@ -159,6 +182,7 @@ def way(fw, i):
         if k == WP_ENTRY:
             _end(fw, fw.gate + _hold_ups(fw, i))
             fw.me.into = 1
+            fw.me.lane = 0
             fw.me.dside = side_of(fw.plm, fw.ws[i])
             return fw.wr[i]
         if k == WP_GARAGE:
@@ -167,6 +191,7 @@ def way(fw, i):
         i += 1
     _end(fw, fw.news_mm)      # (no row to enter, so no spray on the way)
     fw.me.into = 0
+    fw.me.lane = fw.home_out
     fw.me.dside = side_of(fw.plm, fw.gs)
     return 0
 
@@ -210,7 +235,7 @@ def spur(fw, gs):
     0 for a garage nearer the lane than that."""
     plm = fw.plm
     side = side_of(plm, gs)
-    out = lane_s(plm, side, fw.cfg.home_lane or fw.cfg.lane_offset) - gs
+    out = lane_s(plm, side, fw.cfg.home_lane if fw.home_out else fw.cfg.lane_offset) - gs
     if side:
         out = -out
     out -= fw.corridor

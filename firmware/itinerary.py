@@ -56,9 +56,13 @@ values end where they did in the whole frame, not 3 bytes before its end.
 
 Valid ranges (anything else is never sent and never accepted):
 
-    VERSION 5 | robot, priority, jc, jl 0..255 | seq 0..65535 | state 0..2**30 - 1
+    VERSION 6 | robot, priority, jc, jl 0..255 | seq 0..65535 | state 0..2**30 - 1
     claim 0..2**30 - 1
-    path_type, direction 0..1 | x, y, tx, ty -(2**30 - 1) .. 2**30 - 1 (mm)
+    path_type 0..1 | direction 0..3 | x, y, tx, ty -(2**30 - 1) .. 2**30 - 1 (mm)
+
+The `direction` element carries the direction in bit 0 and, in bit 1,
+`lane`: the claimed way runs on the home lane (firmware/claims.py; a field
+with a home lane), so that every robot knows which lane a claim is on.
 
 The largest frame is 48 bytes (MAX_FRAME); on the paper field 18..36
 (most are 32: coordinates beyond 255 mm take 3 bytes, the claim 5 once a
@@ -73,7 +77,8 @@ version other than VERSION, non-int elements, 64-bit ints (0xcf/0xd3: never
 needed, and a 32-bit board could not read them without bigints),
 out-of-range values, a CRC not encoded as uint16 or not matching, truncation
 and trailing bytes. Versions 1 (no CRC), 2 (no claim) and 3 (no echo) are
-and 4 (no yield bit) are not accepted: a fleet runs one firmware version.
+, 4 (no yield bit)
+and 5 (no lane bit) are not accepted: a fleet runs one firmware version.
 
 Both encode_into and decode_into are allocation-free on MicroPython and never
 raise on bad input. They share a module-level scratch list, so they are not
@@ -91,7 +96,7 @@ except ImportError:
 
 _IS_MP = sys.implementation.name == "micropython"
 
-VERSION = const(5)
+VERSION = const(6)
 MAX_FRAME = const(48)
 
 # path_type
@@ -123,7 +128,7 @@ _XY = const(0x3fffffff)
 
 # Per-element bounds, in frame order (element 0 is the version).
 _LO = (VERSION, 0, 0, 0, 0, 0, -_XY, -_XY, -_XY, -_XY, 0, 0, 0, 0)
-_HI = (VERSION, 255, 65535, 255, 1, 1, _XY, _XY, _XY, _XY, 255, 255, _XY, _XY)
+_HI = (VERSION, 255, 65535, 255, 1, 3, _XY, _XY, _XY, _XY, 255, 255, _XY, _XY)
 
 # Payload bytes for the tags 0xcc..0xd3; 0 marks the 64-bit ints we reject.
 _WIDTH = (1, 2, 4, 0, 1, 2, 4, 0)
@@ -159,6 +164,7 @@ class Itinerary:
         self.echo_robot = 0   # a robot whose posted claim I heard ...
         self.echo_seq = 0     # ... and the seq of its last frame I took
         self.yields = 0   # 1: the held claim yields to held ones it overlaps
+        self.lane = 0     # 1: the claimed way runs on the home lane (claims.py)
 
     def copy_from(self, other):
         self.robot = other.robot
@@ -185,6 +191,7 @@ class Itinerary:
         self.echo_robot = other.echo_robot
         self.echo_seq = other.echo_seq
         self.yields = other.yields
+        self.lane = other.lane
 
 
 def _load(it):
@@ -194,7 +201,7 @@ def _load(it):
     v[2] = it.seq
     v[3] = it.priority
     v[4] = it.path_type
-    v[5] = it.direction
+    v[5] = it.direction | (it.lane << 1) if _bit(it.direction) and _bit(it.lane) else -1
     v[6] = it.x
     v[7] = it.y
     v[8] = it.tx
@@ -247,7 +254,8 @@ def _store(it):
     it.seq = v[2]
     it.priority = v[3]
     it.path_type = v[4]
-    it.direction = v[5]
+    it.direction = v[5] & 1
+    it.lane = v[5] >> 1
     it.x = v[6]
     it.y = v[7]
     it.tx = v[8]

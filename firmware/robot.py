@@ -285,6 +285,7 @@ class Firmware:
         self.echo_i = 0             # the peer slot I echoed last
         self.blockers = []          # robots whose dead bodies made me give targets up
         self.way_mm = 0             # my claimed way into my next siding, with margins (claims.way)
+        self.home_out = 0           # 1: my route home runs on the home lane
         # a claim that I am through before a peer can get there does not
         # wait for it: margin for hold-ups on a way into a row whose first
         # spray is short of its gate (claims._first)
@@ -570,9 +571,11 @@ class Firmware:
         # Straight home only from the garage itself: from anywhere else an
         # empty plan (every target done or given up on a re-plan) goes home
         # by the lanes too, never straight across the crop.
+        self.home_out = 0
         if todo or lead is not None or hypot(s0 - self.gs, t0 - self.gt) > self.cfg.radius:
             wps = route(self.plm, todo, (s0, t0), (self.gs, self.gt),
                         self.cfg.lane_offset, 0, self.cfg.home_lane)
+            self.home_out = 1 if self.cfg.home_lane else 0
         else:
             wps = [(self.gs, self.gt, WP_GARAGE, 0)]
         dirs = {}
@@ -1082,6 +1085,11 @@ class Firmware:
             self.claim_since = self.now
             self.peers.post((m.seq + 1) & 0xFFFF)   # (the next frame carries it)
         self.claim_row = claims.way(self, self.wi)
+        if self.home_out and not m.into and not claims.home_clear(self):
+            self._home_on_lane()        # a body on the home lane: home by the lane
+            self.claim_since = self.now
+            self.peers.post((m.seq + 1) & 0xFFFF)   # a new claim: posted anew
+            self.claim_row = claims.way(self, self.wi)
         f = 0
         if age(self.now, self.claim_since) >= self.cfg.settle_ms:
             f = claims.free(self)
@@ -1092,6 +1100,16 @@ class Firmware:
             self.counters.claims += 1
             return 1
         return 0 if self.parked else 2
+
+    def _home_on_lane(self):
+        # the rest of my way home moved from the home lane to the lane
+        side = side_of(self.plm, self.gs)
+        far = lane_s(self.plm, side, self.cfg.home_lane)
+        near = lane_s(self.plm, side, self.cfg.lane_offset)
+        for k in range(self.wi, len(self.wk)):
+            if self.wk[k] == WP_LANE and self.ws[k] == far:
+                self.ws[k] = near
+        self.home_out = 0
 
     def _next_row_free(self):
         # The paper's type 1 for the row my next move enters (none: home).

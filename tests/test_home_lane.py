@@ -47,12 +47,12 @@ def test_robots_homing_on_their_lane_pass_the_others_sooner(tmp_path):
     assert two["avoidance"]["claim"] < one["avoidance"]["claim"]
 
 
-@pytest.mark.xfail(strict=True, reason="a body on the home lane walls in the robots homing "
-                   "behind it: the lane needs a bit in the frame (README, The home lane)")
 def test_a_body_on_the_home_lane_is_passed(tmp_path):
     # test_coordination's dead-on-the-lane case (chaos run 94 of
     # 2026-12-17) with the home lane: robot 0 is killed on its way home, on
-    # the home lane; robots 1 and 2 stop behind its body for good
+    # the home lane; robots 1 and 2 stopped behind its body for good until
+    # a robot that finds a body on the home lane took its way home on the
+    # lane (said in its frame: the lane bit)
     sc = load("paper", seed=95)
     sc.robots.home_lane = True
     sc.add_faults(["range at=130.8 duration=25 robots=1,2,3 range=4.43",

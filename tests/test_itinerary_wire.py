@@ -28,12 +28,16 @@ def make(v):
     it = _ti.make(v[:11] + [w & 15] + v[12:])
     it.echo, it.echo_robot, it.echo_seq = (w >> 4) & 1, (w >> 5) & 255, (w >> 13) & 0xFFFF
     it.yields = (w >> 29) & 1
+    d = v[4]
+    if type(d) is int and 0 <= d <= 3:
+        it.direction, it.lane = d & 1, d >> 1
     return it
 
 
 def values_of(it):
     """The 12 plain frame values (the state word packed) and the claim's parts."""
     v = _ti.values_of(it)
+    v[4] = it.direction | it.lane << 1 if it.direction in (0, 1) and it.lane in (0, 1) else it.direction
     return v[:11] + [state_of(it.state, it.echo, it.echo_robot, it.echo_seq, it.yields)] + v[12:20]
 
 
@@ -47,7 +51,8 @@ FIELDS = ("robot", "seq", "priority", "path_type", "direction",
 XY = 2 ** 30 - 1
 CLAIM_MAX = 2 ** 30 - 1
 # The 13 values of a frame after the version; the last is the claim word.
-RANGES = ((0, 255), (0, 65535), (0, 255), (0, 1), (0, 1),
+# (direction: bit 0 the direction, bit 1 the lane)
+RANGES = ((0, 255), (0, 65535), (0, 255), (0, 1), (0, 3),
           (-XY, XY), (-XY, XY), (-XY, XY), (-XY, XY),
           (0, 255), (0, 255), (0, STATE_MAX), (0, CLAIM_MAX))
 # tm, held, ldir, sides, lo, hi, into, dside

@@ -392,6 +392,7 @@ def test_claims_on_the_two_lanes_meet_only_where_one_crosses_the_other():
     up.into = 1
     _at(up, -500, plm.row_t(4))             # on the lane
     down = claim(1, 1, 11, ldir=1)          # out of row 11 home down to cell 1
+    down.lane = 1                           # (on the home lane: its frame says so)
     _at(down, -HOME, plm.row_t(9))          # on the home lane at cell 9
     assert not claims.overlap(plm, up, down, sep) and not claims.overlap(plm, down, up, sep)
     _at(down, 300, plm.row_t(11))           # still in its row: to cross the lane at 11
@@ -412,8 +413,19 @@ def test_claims_on_the_two_lanes_meet_only_where_one_crosses_the_other():
     assert not claims.overlap(plm, out, down, sep)
     # two ways home share the home lane, two ways to rows the lane
     other = claim(1, 5, 7, ldir=1)
+    other.lane = 1
     _at(other, -HOME, plm.row_t(7))
     assert claims.overlap(plm, down, other, sep)
+    # a way home on the lane (a body on the home lane) crosses the home lane
+    # at its end, its garage's cell
+    inner = claim(1, 2, 6, ldir=1)
+    _at(inner, 300, plm.row_t(6))
+    assert claims.overlap(plm, inner, down, sep)        # garage cell 2 in 1..9
+    inner.lo = 12
+    inner.hi = 14
+    inner.ldir = 0
+    _at(inner, 300, plm.row_t(12))                      # home up to cell 14
+    assert not claims.overlap(plm, inner, down, sep)
     # without a home lane every way is on the one lane
     assert claims.overlap(paper_map(), up, down, sep)
 
@@ -434,6 +446,7 @@ def test_a_robot_is_granted_its_way_past_one_homing_on_the_home_lane():
         _at(fw.me, 300, fw.plm.row_t(4))
         it = claim(1, 1, 11 if still_in_row else 9, ldir=1, held=1)
         it.robot, it.seq, it.state = 1, 1, 1
+        it.lane = 1 if home else 0
         if still_in_row:
             _at(it, 300, fw.plm.row_t(11))
         else:
@@ -441,3 +454,24 @@ def test_a_robot_is_granted_its_way_past_one_homing_on_the_home_lane():
         fw.peers.update(it, 0, fw.plm)
         fw.now = 0
         assert claims.free(fw) == granted, (home, still_in_row)
+
+
+def test_a_body_on_the_home_lane_sends_the_way_home_by_the_lane():
+    # a robot taken for dead on the home lane: the next robot to post its
+    # way home moves it onto the lane, says so in its frame, posts anew
+    w = World()
+    me = w.add(0, 0, [(8000, y(12))], (A_GARAGE, y(2)), home_lane=HOME)
+    w.add(1, 1, [(8000, y(15))], (A_GARAGE, y(3)), home_lane=HOME)
+    fw = me.fw
+    assert fw.home_out == 1 and claims.home_clear(fw)
+    home = [k for k in range(len(fw.wk)) if fw.ws[k] == -HOME]
+    assert home                                 # the way home on the home lane
+    it = claim(0, 0, 0)
+    it.robot, it.seq, it.state = 1, 1, 6        # homing ...
+    _at(it, -HOME, fw.plm.row_t(7))             # ... on the home lane
+    fw.peers.update(it, 0, fw.plm)
+    fw.now = fw.cfg.gone_ms + 2000              # silent since: taken for dead
+    assert not claims.home_clear(fw)
+    fw._home_on_lane()
+    assert fw.home_out == 0 and all(fw.ws[k] == -500 for k in home)
+    assert -HOME not in fw.ws

@@ -25,7 +25,9 @@ EPARTS = ("echo", "echo_robot", "echo_seq", "yields")
 ESHIFTS = (4, 5, 13, 29)
 # the one-bit parts: exactly the int 0 or 1 (a bool is refused)
 BITS = ("held", "ldir", "into", "dside", "yields")
-ATTRS = FIELDS + PARTS + EPARTS
+# bit 1 of the direction element (bit 0: the direction)
+DPARTS = ("lane",)
+ATTRS = FIELDS + PARTS + EPARTS + DPARTS
 XY = 2 ** 30 - 1
 CLAIM_MAX = 2 ** 30 - 1
 RANGES = {
@@ -36,6 +38,7 @@ RANGES = {
     "tm": (0, 255), "held": (0, 1), "ldir": (0, 1), "sides": (0, 3),
     "lo": (0, 255), "hi": (0, 255), "into": (0, 1), "dside": (0, 1),
     "echo": (0, 1), "echo_robot": (0, 255), "echo_seq": (0, 65535), "yields": (0, 1),
+    "lane": (0, 1),
 }
 STATE_MAX = 2 ** 30 - 1
 # Index of each element in a frame whose earlier elements are all single
@@ -152,7 +155,7 @@ ZEROS = [0] * len(ATTRS)
 
 
 def test_constants():
-    assert iti.VERSION == 5 and iti.MAX_FRAME == 48
+    assert iti.VERSION == 6 and iti.MAX_FRAME == 48
     assert (iti.WORKING, iti.TRANSITION) == (0, 1)
     assert (iti.A_TO_B, iti.B_TO_A, iti.UP, iti.DOWN) == (0, 1, 0, 1)
     states = (iti.GARAGE, iti.TO_ROW, iti.IN_ROW, iti.SPRAYING, iti.WAITING,
@@ -226,17 +229,17 @@ def test_known_frame():
     # | hi 9 << 20 | into 1 << 28 | dside 1 << 29
     # = 0xc8 + 0x100 + 0x200 + 0x800 + 0x5000 + 0x900000 + 0x10000000 + 0x20000000
     expected = bytes([
-        0x9f, 0x05, 0x03, 0xcd, 0x10, 0x92, 0x07, 0x00, 0x01,
+        0x9f, 0x06, 0x03, 0xcd, 0x10, 0x92, 0x07, 0x00, 0x01,
         0xcd, 0x30, 0x39,            # x 12345
         0xd1, 0xdd, 0xc3,            # y -8765
         0xcd, 0x3e, 0x80,            # tx 16000
         0xd1, 0xdc, 0xd8,            # ty -9000
         0x0c, 0x0b, 0x03,            # jc, jl, state (no echo)
         0xce, 0x30, 0x90, 0x5b, 0xc8,  # claim 0x30905bc8
-        0xcd, 0xeb, 0x68])           # crc 0xeb68 of the 30 bytes before it (binascii.crc_hqx)
+        0xcd, 0xea, 0x63])           # crc 0xea63 of the 30 bytes before it (binascii.crc_hqx)
     assert frame == expected, frame
     assert len(frame) == 32
-    assert crc_bits(expected[:-2]) == 0xeb68
+    assert crc_bits(expected[:-2]) == 0xea63
     assert crc_bits(frame) == 0              # a whole frame is one codeword
     assert decodes(frame) == values_of(sample())
 
@@ -527,7 +530,7 @@ def test_decode_claim_word_bounds():
     )
     for enc, w in good:
         got = decodes(seal(put(z, "claim", enc)))
-        assert got == [0] * 12 + parts_of(w) + [0, 0, 0, 0], (enc, got)
+        assert got == [0] * 12 + parts_of(w) + [0, 0, 0, 0, 0], (enc, got)
     # the top bits, part by part as the layout says (tm, held, ldir, sides,
     # lo, hi, into, dside)
     for enc, parts in (
@@ -538,7 +541,7 @@ def test_decode_claim_word_bounds():
             (b"\xce\x31\x41\x40\x00", [0, 0, 0, 0, 20, 20, 1, 1]),
             (b"\xce\x30\x90\x5b\xc8", list(SAMPLE_CLAIM)),
             (b"\xce\x3f\xff\xff\xff", [255, 1, 1, 3, 255, 255, 1, 1])):
-        assert decodes(seal(put(z, "claim", enc))) == [0] * 12 + parts + [0, 0, 0, 0], enc
+        assert decodes(seal(put(z, "claim", enc))) == [0] * 12 + parts + [0, 0, 0, 0, 0], enc
     bad = (
         b"\xce\x40\x00\x00\x00",          # 2**30: one beyond the 30 bits
         b"\xce\x7f\xff\xff\xff", b"\xce\x80\x00\x00\x00", b"\xce\xff\xff\xff\xff",
@@ -560,7 +563,7 @@ def test_decode_claim_word_bounds():
     g = body_of(encode(sample()))
     at = len(g) - 5                        # the sample's claim is a uint32
     assert g[at] == 0xce
-    assert decodes(seal(g[:at] + b"\xce\x3f\xff\xff\xff")) == values_of(sample())[:12] + parts_of(CLAIM_MAX) + [0, 0, 0, 0]
+    assert decodes(seal(g[:at] + b"\xce\x3f\xff\xff\xff")) == values_of(sample())[:12] + parts_of(CLAIM_MAX) + values_of(sample())[20:]
     for enc in bad:
         assert decodes(seal(g[:at] + enc)) is None, enc
 
@@ -595,9 +598,9 @@ def test_version_2_frames_are_rejected():
         assert decodes(old) is None, old
         assert decodes(bytearray(old)) is None, old
         # neither with the new version number, nor with a 15 header
-        assert decodes(seal(old[:1] + b"\x05" + old[2:-TAIL])) is None
+        assert decodes(seal(old[:1] + bytes([iti.VERSION]) + old[2:-TAIL])) is None
         assert decodes(seal(b"\x9f" + old[1:-TAIL])) is None
-        assert decodes(seal(b"\x9f\x05" + old[2:-TAIL])) is None
+        assert decodes(seal(b"\x9f" + bytes([iti.VERSION]) + old[2:-TAIL])) is None
         # a new frame with the old header or the old version
         new = body_of(encode(make(values)))
         assert decodes(seal(b"\x9e" + new[1:])) is None
@@ -623,7 +626,8 @@ def test_decode_rejects_bad_frames():
         g[:1] + b"\x02" + g[2:],
         g[:1] + b"\x03" + g[2:],                         # version 3 (no echo)
         g[:1] + b"\x04" + g[2:],                         # version 4 (no yield bit)
-        g[:1] + b"\x06" + g[2:],
+        g[:1] + b"\x05" + g[2:],                         # version 5 (no lane bit)
+        g[:1] + b"\x07" + g[2:],
         g[:1] + b"\x00" + g[2:],
         put(z, "x", b"\xc0"),                            # nil
         put(z, "x", b"\xc3"),                            # true
@@ -639,7 +643,7 @@ def test_decode_rejects_bad_frames():
         put(z, "robot", b"\xcd\x01\x00"),                # robot 256
         put(z, "robot", b"\xff"),                        # robot -1
         put(z, "path_type", b"\x02"),                    # path_type 2
-        put(z, "direction", b"\x02"),                    # direction 2
+        put(z, "direction", b"\x04"),                    # direction 4 (bit 0 direction, bit 1 lane)
         put(z, "state", b"\xcd\x01\x00"),                # echo parts without the echo bit
         put(z, "state", b"\xce\x40\x00\x00\x00"),        # state word 2**30
         put(z, "jc", b"\xcd\x01\x00"),                   # jc 256
