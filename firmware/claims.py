@@ -91,14 +91,21 @@ def _side_overlap(plm, a, b, sep, side):
     _r[3] = _r[1]
     if not _iv(plm, b, side):
         return False
-    if not (cell_t(plm, _r[2]) - cell_t(plm, _r[1]) < sep
-            and cell_t(plm, _r[0]) - cell_t(plm, _r[3]) < sep):
+    if not _near(plm, sep):
         return False
     if _one_lane(plm, a, b):
         return True
     _q[0] = side
     _q[1] = sep
+    if _off(plm, a) or _off(plm, b):
+        return True
     return _crosses(plm, a, 0) or _crosses(plm, b, 2)
+
+
+def _near(plm, sep):
+    # the ranges in _r[0..1] and _r[2..3] come closer than sep
+    return (cell_t(plm, _r[2]) - cell_t(plm, _r[1]) < sep
+            and cell_t(plm, _r[0]) - cell_t(plm, _r[3]) < sep)
 
 
 _q = [0, 0]             # _side_overlap's side and sep, for _crosses
@@ -113,14 +120,29 @@ def _one_lane(plm, a, b):
 def _crosses(plm, it, k):
     # One way on the home lane, one on the lane (a's cells in _r[2..3], b's
     # in _r[0..1]): they meet only where one crosses the other's lane --
-    # where its robot stands, while it is yet to cross (out of its row onto
-    # the home lane; in from its garage onto the lane), and at the end of
-    # its way if that lies across the other lane (a way home on the lane
-    # ends at a garage beyond the home lane). Does `it` cross at a cell of
-    # _r[k..k+1] (within sep)?
+    # where its robot stands, while it is yet to cross out of its row onto
+    # the home lane (one on the lane out there counts wholly, _off), and at
+    # the end of its way if that lies across the other lane (a way home on
+    # the lane ends at a garage beyond the home lane). Does `it` cross at a
+    # cell of _r[k..k+1] (within sep)?
     if _yet(plm, it) and _in(plm, it.hi if it.ldir else it.lo, k):
         return True
     return it.lane == it.into and _in(plm, it.lo if it.ldir else it.hi, k)
+
+
+def _off(plm, it):
+    # A way on the lane whose robot stands, or heads, within sep of the
+    # home lane (a detour steps out onto it; a robot leaving its garage
+    # crosses it) counts as on both lanes, all of it: where along its cells
+    # it will stand out there is not in its frame.
+    return not it.lane and (_out_of(plm, it.x, it.y) > plm.home_lane - _q[1]
+                            or _out_of(plm, it.tx, it.ty) > plm.home_lane - _q[1])
+
+
+def _out_of(plm, x, y):
+    # mm beyond the row ends on side _q[0]
+    d = plm.s_of(x, y)
+    return -d if _q[0] == 0 else d - plm.length
 
 
 def _in(plm, c, k):
@@ -129,13 +151,36 @@ def _in(plm, c, k):
 
 
 def _yet(plm, it):
-    # on the home lane: until a corridor beyond the lane; on the lane:
-    # until a corridor inside the home lane (from its garage)
-    d = plm.s_of(it.x, it.y)
-    d = -d if _q[0] == 0 else d - plm.length
-    if it.lane:
-        return d < plm.lane + _q[1]
-    return d > plm.home_lane - _q[1]
+    # on the home lane: until a corridor beyond the lane (a way on the
+    # lane that is out there counts as on both lanes, _off)
+    return it.lane and _out_of(plm, it.x, it.y) < plm.lane + _q[1]
+
+
+def home_taken(fw):
+    """Does a peer's way on the home lane (posted or held; a silent
+    peer's too) come within a corridor of my claimed cells on my side? Then
+    I do not step out of the lane towards it (a detour): its grant counted
+    on my staying on the lane, or will see me out there (_off)."""
+    p = fw.peers
+    side = side_of(fw.plm, fw.s)
+    for i in range(p.n):
+        if p.away(i, fw.now) or p.gone(i, fw.now):
+            continue
+        it = p.its[i]
+        if it.lane and it.state != DONE and _iv(fw.plm, it, side) and _mine(fw, side):
+            fw.conflict_peer = it.robot
+            return True
+    return False
+
+
+def _mine(fw, side):
+    # my cells on `side` come within a corridor of the range in _r (no
+    # claim: all of the lane is mine to fear)
+    _r[2] = _r[0]
+    _r[3] = _r[1]
+    if not _iv(fw.plm, fw.me, side):
+        return not fw.me.sides
+    return _near(fw.plm, fw.corridor)
 
 
 def home_clear(fw):
@@ -149,6 +194,27 @@ def home_clear(fw):
         if p.gone(i, fw.now) and _on_home_lane(fw, p.s[i]):
             return False
     return True
+
+
+def walled(fw, end_t):
+    """Does a body taken for dead stand on the home lane ahead of me on my
+    way along it to end_t (or within a corridor beyond)?"""
+    p = fw.peers
+    for i in range(p.n):
+        if p.gone(i, fw.now) and _on_home_lane(fw, p.s[i]) and _before(fw, p.t[i], end_t):
+            return True
+    return False
+
+
+def _before(fw, t, end_t):
+    # t lies ahead of me on my way along the lane to end_t (or within a
+    # corridor beyond it)
+    a = t - fw.t
+    e = end_t - fw.t
+    if e < 0:
+        a = -a
+        e = -e
+    return 0 < a < e + fw.corridor
 
 
 def _on_home_lane(fw, s):
@@ -176,6 +242,8 @@ def way(fw, i):
     # have to turn round first
     _w[11] = 0 if in_row(fw) else 2
     n = len(fw.wk)
+    if fw.sided:
+        _step(fw.tmp_s, fw.t)       # in from the home lane first
     while i < n:
         _take(fw, i)
         k = fw.wk[i]
@@ -430,9 +498,21 @@ def _contests(fw, i):
         return False
     if not overlap(fw.plm, fw.me, it, fw.corridor) or _follow(fw, i):
         return False
+    if fw.sided and _walled_behind(fw, i):
+        return False
     if not (it.held or outranks(fw, i)):
         return False
     return not _first(fw, i)
+
+
+def _walled_behind(fw, i):
+    # Stepping in from the home lane past a body on it (fw.sided): a robot
+    # behind me on the home lane going my way cannot get past me, nor past
+    # the body, to where my way runs or crosses the home lane.
+    it = fw.peers.its[i]
+    return (it.lane and it.sides == fw.me.sides and it.ldir == fw.me.ldir
+            and _on_home_lane(fw, fw.peers.s[i])
+            and _ahead(fw, i, fw.t, fw.me.ldir) <= -fw.corridor)
 
 
 def _first(fw, i):

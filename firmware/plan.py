@@ -121,6 +121,12 @@ def lane_s(plm, side, lane):
     return -lane if side == SIDE_A else plm.length + lane
 
 
+def lane_offset(radius):
+    """The lane's default distance beyond the row ends (mm): a disc and two
+    thirds of a radius, so a robot on it stays clear of the row ends."""
+    return radius + (2 * radius) // 3
+
+
 def home_lane(lane, radius, headland, beyond):
     """Where the home lane runs (mm beyond the row ends), or 0 for none.
     Robots on their way home drive on a lane of their own a corridor and

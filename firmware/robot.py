@@ -67,6 +67,7 @@ from firmware.itinerary import (Itinerary, encode_into, decode_into, MAX_FRAME,
                                 IN_ROW, SPRAYING, WAITING, DETOUR, HOMING, DONE,
                                 NO_FIX)
 from firmware.peers import PeerTable, age
+from firmware.plan import lane_offset as default_lane
 from firmware.plan import (A_TO_B, B_TO_A, LocalPath, defer_row, garage_path,
                            move_row, route, route_ms,
                            side_of, lane_s,
@@ -134,7 +135,7 @@ class Config:
         self.avoid = avoid                  # False: method "none" (no rules)
         # The lane runs outside the crop (disc clear of the row ends); detour
         # lanes lie further out, one disc diameter plus margin apart.
-        self.lane_offset = lane_offset if lane_offset else radius + (2 * radius) // 3
+        self.lane_offset = lane_offset if lane_offset else default_lane(radius)
         # the lane robots on their way home take (plan.home_lane; the same
         # for the whole fleet, so every robot knows which lane a claim is on)
         self.home_lane = home_lane
@@ -286,6 +287,7 @@ class Firmware:
         self.blockers = []          # robots whose dead bodies made me give targets up
         self.way_mm = 0             # my claimed way into my next siding, with margins (claims.way)
         self.home_out = 0           # 1: my route home runs on the home lane
+        self.sided = False          # on the home lane behind a body: posting a way by the lane
         # a claim that I am through before a peer can get there does not
         # wait for it: margin for hold-ups on a way into a row whose first
         # spray is short of its gate (claims._first)
@@ -402,7 +404,8 @@ class Firmware:
         self.taken = bytearray(32)      # robots taken over (a bit per id)
         self.took = 0                   # 1: I took a robot over (rule 1)
         self.note_i = 0                 # the peer slot I told last that I took it (rule 2)
-        self.give = 0                   # rule 2: 1 a robot told me it took me over, 2 done
+        self.give = 0                   # rule 2: 1 a robot told me it took me over
+        self.told = bytearray(32)       # rule 2: robots that told me so (a bit per id)
         self.rework = False             # my targets changed: a new plan in my next siding
         self.home_wait = False          # gone home to wait for my last row
         self.defers = 0                 # rows deferred in turn at this siding
@@ -1045,6 +1048,8 @@ class Firmware:
         m = self.me
         k = self.wk[self.wi]
         inside = claims.in_row(self)
+        if m.held and self.home_out and self._walled():
+            self._step_in()
         if m.held:
             if not (self.path_type == WORKING and self.row == self.claim_row):
                 if claims.in_spur(self):
@@ -1060,7 +1065,7 @@ class Firmware:
             if not claims.past_entry_gate(self):
                 return 1                # entering my next row
             self._release()             # in my next siding: released
-        if not (self.parked or (inside and k != WP_SPRAY and k != WP_ENTRY)):
+        if not (self.parked or self.sided or (inside and k != WP_SPRAY and k != WP_ENTRY)):
             m.sides = 0
             if not (inside or claims.in_spur(self)):
                 # on the lane with no claim (a restart there): it is in use
@@ -1072,7 +1077,7 @@ class Firmware:
         # claim settles while I drive to the gate (decided early, it would
         # defer rows that are free by the time I get there, and hold up
         # robots below me for nothing).
-        if not m.sides and not self.parked:
+        if not m.sides and not (self.parked or self.sided):
             g = claims.gate_s(self) - self.s
             if (g if g >= 0 else -g) > self.post_mm:
                 return 2
@@ -1096,10 +1101,30 @@ class Firmware:
         if f and claims.heard(self):
             m.held = 1
             m.yields = 1 if f == 2 else 0
-            self.parked = False
+            self.parked = self.sided = False
             self.counters.claims += 1
             return 1
-        return 0 if self.parked else 2
+        return 0 if self.parked or self.sided else 2
+
+    def _walled(self):
+        # On the home lane, a body taken for dead ahead of me on it before
+        # my garage's spur: I do not get past it there (no detours on the
+        # home lane, _detour).
+        i = self.wi
+        return (not self.sided and i > 0 and self.ws[i - 1] == self.ws[i]
+                and self._on_home_lane(i) and claims.walled(self, self.wt[i]))
+
+    def _step_in(self):
+        # The rest of my way home by the lane, from a sideways step in to it
+        # where I stand. The home lane is a siding for the lane's traffic (it
+        # passes a corridor apart): I post the way from here, as from a row,
+        # and wait here until it is granted (claims.way counts the step).
+        self._home_on_lane()
+        self._release()
+        self.sided = True
+        self.tmp_on = True
+        self.tmp_s = lane_s(self.plm, self.side, self.cfg.lane_offset)
+        self.counters.replans += 1
 
     def _home_on_lane(self):
         # the rest of my way home moved from the home lane to the lane
@@ -1370,7 +1395,7 @@ class Firmware:
         # spray stops on my way pass them by: _arrive); the plan for what is
         # left in my next siding.
         n = takeover.give(self)
-        self.give = 0 if n < 0 else 2
+        self.give = 0
         if n > 0:
             self.counters.given_away += n
             self.rework = True
@@ -1499,7 +1524,7 @@ class Firmware:
         # Detours are lateral steps out of a headland lane, which runs along
         # t; the corners round the field ends (along s) have none.
         i = self.wi
-        if i == 0 or self.ws[i - 1] != self.ws[i]:
+        if i == 0 or self.ws[i - 1] != self.ws[i] or self._on_home_lane(i):
             return
         dt = self._lane_dt(i)
         # Lane direction, not motion direction: who is ahead in the lane.
@@ -1508,12 +1533,21 @@ class Firmware:
         need = avoid.detour_level(self)
         if need > self.max_level:
             need = self.max_level
+        if need > self.level and self.cfg.home_lane and claims.home_taken(self):
+            need = self.level           # not out onto a way on the home lane
         if need > self.level:
             self.counters.detour_4 += 1
             self.counters.peer = self.detour_peer
             self._shift(need)
         elif need < self.level:
             self._shift(need)
+
+    def _on_home_lane(self, i):
+        # Waypoint i lies on the home lane: no detours there. Its ways are
+        # claimed on it alone (a step towards the lane would leave the
+        # claim), and the lane's traffic passes a corridor apart.
+        return self.cfg.home_lane and self.ws[i] == lane_s(self.plm, self.side,
+                                                           self.cfg.home_lane)
 
     def _lane_dt(self, i):
         # The way along t to waypoint i: from the waypoint before it, where

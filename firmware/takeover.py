@@ -34,11 +34,14 @@ Rules, each computed alike by every robot from what it heard:
    echo slot, when it has no claim to echo: echo_robot = its own id,
    echo_seq = the robot it took; a robot never echoes itself, so the note
    cannot be taken for an echo, and older firmware ignores it). Told, the
-   returning robot gives away what it has not sprayed, and records the
-   split of all its targets as rule 1 made it (the same split: the same
-   targets, the same robots). Nobody told, nothing is given: in a
-   fleet-wide receive outage each robot is alone, no majority anywhere,
-   nobody took anything over.
+   returning robot splits all its targets as rule 1 did (the same targets,
+   the same robots) and gives away, of what it has not sprayed, the block
+   of each robot that told it -- only theirs: the others may not have
+   taken it over at all (their takeover time had not come when it was
+   heard again; chaos 2026-12-25, run 162: one robot took over, the
+   returning one gave all its targets away, and four were sprayed by
+   nobody). Nobody told, nothing is given: in a fleet-wide receive outage
+   each robot is alone, no majority anywhere, nobody took anything over.
 
 What a robot took it keeps: a target the returning robot sprayed while
 cut off (unseen by the takers) is sprayed twice, the safe failure (never
@@ -57,8 +60,11 @@ NOBODY = 255            # resp of a target nobody in my view is to spray
 def watch(fw, i):
     """A frame of peer slot i was taken: follow its spray."""
     p = fw.peers.its[i]
-    if p.echo and p.echo_robot == p.robot and p.echo_seq == fw.cfg.robot and not fw.give:
-        fw.give = 1                 # rule 2: it took me over
+    if p.echo and p.echo_robot == p.robot and p.echo_seq == fw.cfg.robot:
+        r = p.robot                 # rule 2: it took me over
+        if not fw.told[r >> 3] & (1 << (r & 7)):
+            fw.told[r >> 3] |= 1 << (r & 7)
+            fw.give = 1
     if fw.spr_robot[i] != p.robot:
         fw.spr_robot[i] = p.robot
         fw.spr_m[i] = -1
@@ -188,15 +194,17 @@ def take(fw, r):
 
 
 def give(fw):
-    """Rule 2: a robot I hear took me over: my targets are split among the
-    robots I hear (not me), as rule 1 split them. -> how many of them I had
-    not sprayed (-1: I hear nobody now; told again, I give them then)."""
+    """Rule 2: robots I hear took me over: my targets are split among the
+    robots I hear (not me), as rule 1 split them, and the blocks of those
+    that told me so are theirs now. -> how many of those I had not sprayed
+    and held till now (-1: I hear nobody now; told again, I give then)."""
     who = _heard(fw)
+    for r in range(256):
+        if fw.told[r >> 3] & (1 << (r & 7)) and r not in who:
+            fw.told[r >> 3] &= ~(1 << (r & 7))      # (told again, I give then)
     if not who:
         return -1
-    mine = _all(fw, fw.cfg.robot)
-    _split(fw, mine, who)
-    return sum(1 for m in mine if not seen(fw, m))
+    return _split(fw, _all(fw, fw.cfg.robot), who, fw.told)
 
 
 def _heard(fw):
@@ -215,20 +223,26 @@ def _all(fw, r):
     return out
 
 
-def _split(fw, tg, who):
+def _split(fw, tg, who, only=None):
     # `tg` into contiguous blocks of ~equal counts, one per robot of `who`
-    # in id order -> how many came to me that I do not know sprayed
+    # in id order -> how many came to me that I do not know sprayed; with
+    # `only` (a bit per id), only the blocks of those robots are assigned
+    # -> how many of them left me that I did not know sprayed
     who.sort()
     n = len(tg)
-    mine = 0
+    k_n = 0
     for k in range(n):
         # whole rows stay in one block: a row goes where its first target does
         m = tg[k]
-        b = (_row_start(fw, tg, k) * len(who)) // n
-        fw.resp[m] = who[b]
-        if who[b] == fw.cfg.robot and not seen(fw, m):
-            mine += 1
-    return mine
+        r = who[(_row_start(fw, tg, k) * len(who)) // n]
+        if only is None:
+            k_n += r == fw.cfg.robot and not seen(fw, m)
+        elif only[r >> 3] & (1 << (r & 7)):
+            k_n += fw.resp[m] != r and not seen(fw, m)
+        else:
+            continue
+        fw.resp[m] = r
+    return k_n
 
 
 def _row_start(fw, tg, k):

@@ -62,3 +62,23 @@ def test_a_body_on_the_home_lane_is_passed(tmp_path):
     s = run(sc, "itinerary", str(tmp_path), transport="inproc", picture=False)
     assert s["verdict"]["safe"]
     assert s["verdict"]["live"], s["verdict"]["violations"]
+
+
+def test_a_detour_does_not_step_onto_a_way_on_the_home_lane(tmp_path):
+    # run 17 (seed 18) of the 120-run high chaos of 2026-12-25 with the home
+    # lane: under radio_off robot 1 detoured round robot 2 out onto the
+    # detour lane (0.75 m beyond the lane: on top of the home lane) within
+    # its claimed cells; robot 3, homing down the home lane and deaf to it,
+    # came down into it (0.55 m); robot 3 itself "detoured" round robot 2
+    # and stepped back onto the lane, where it held no claim.
+    sc = load("paper", targets=35, seed=18)
+    sc.robots.home_lane = True
+    sc.add_faults(["gnss_garbage at=127.7 duration=44.9 robots=0,1,2 p=0.505",
+                   "pause at=382.2 duration=8.4 robots=0,1,3",
+                   "burst at=148.1 duration=21 robots=2 p_gb=0.154 p_bg=0.23 loss_good=0 "
+                   "loss_bad=1",
+                   "radio_off at=293.4 duration=20.1 robots=1,3 direction=both",
+                   "duplicate at=262.6 duration=31.7 p=0.525"])
+    s = run(sc, "itinerary", str(tmp_path), transport="inproc", picture=False)
+    assert s["collisions"] == 0 and s["verdict"]["safe"], s["min_distance_m"]
+    assert s["verdict"]["live"], s["verdict"]["violations"]

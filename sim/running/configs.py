@@ -1,6 +1,6 @@
 """Robot configurations (firmware units) built from a scenario and a method."""
 from firmware.field import PointLineMap
-from firmware.plan import home_lane
+from firmware.plan import home_lane, lane_offset
 
 METHODS = ("itinerary", "adaptive", "none", "single", "rvo", "orca")
 
@@ -68,4 +68,4 @@ def _home_lane(sc, n):
         d = max(-s, s - plm.length)
         beyond = d if beyond is None else min(beyond, d)
     radius = _mm(r.radius)
-    return home_lane(radius + (2 * radius) // 3, radius, _mm(f.headland), beyond or 0)
+    return home_lane(lane_offset(radius), radius, _mm(f.headland), beyond or 0)

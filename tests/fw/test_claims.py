@@ -475,3 +475,124 @@ def test_a_body_on_the_home_lane_sends_the_way_home_by_the_lane():
     fw._home_on_lane()
     assert fw.home_out == 0 and all(fw.ws[k] == -500 for k in home)
     assert -HOME not in fw.ws
+
+
+def _heads(it, s, t):
+    # the claimant's frame shows it driving to (s, t) (its path target)
+    it.tx = s
+    it.ty = t - 9000
+    return it
+
+
+def test_a_robot_out_towards_the_home_lane_claims_on_both_lanes():
+    # Chaos 2026-12-25 (120 runs, run 17): a robot on the lane stepped out
+    # onto the detour lane (0.75 m out, on top of the home lane) round a
+    # robot coming the other way, within its claimed cells; one homing on
+    # the home lane, deaf to it, came down the home lane into it. A way on
+    # the lane whose robot stands or heads out there now counts as on both
+    # lanes, over all its cells (where along them it stands out there is
+    # not in its frame).
+    plm = home_map()
+    sep = 700
+    up = claim(1, 16, 17, ldir=0)
+    up.into = 1
+    down = claim(1, 7, 20, ldir=1)          # homing down the home lane from row 20
+    down.lane = 1
+    _heads(_at(down, -HOME, plm.row_t(19)), -HOME, plm.row_t(7))
+    _heads(_at(up, -500, plm.row_t(15)), -500, plm.row_t(17))
+    assert not claims.overlap(plm, up, down, sep)       # on the lane: a corridor apart
+    _heads(up, -1250, plm.row_t(15))                    # steps out (its first frame)
+    assert claims.overlap(plm, up, down, sep) and claims.overlap(plm, down, up, sep)
+    _heads(_at(up, -1250, plm.row_t(16)), -1250, plm.row_t(17))   # out there
+    assert claims.overlap(plm, up, down, sep)
+    _heads(_at(up, -550, plm.row_t(17)), -500, plm.row_t(17))     # back on the lane
+    assert not claims.overlap(plm, up, down, sep)
+    # out there, but its cells a corridor clear of the homing way's
+    up.lo, up.hi = 2, 4
+    _heads(_at(up, -1250, plm.row_t(2)), -1250, plm.row_t(4))
+    down.lo = 7
+    assert not claims.overlap(plm, up, down, sep)
+
+
+def test_no_step_out_of_the_lane_onto_a_way_home_on_the_home_lane():
+    # the other half of the rule: a robot on the lane that knows of a way on
+    # the home lane near its cells (posted or held, heard or silent) does
+    # not step out towards it: that way's grant counted on it staying in.
+    w = World()
+    me = w.add(1, 1, [(8000, y(17))], (A_GARAGE, y(6)), home_lane=HOME)
+    w.add(3, 3, [(8000, y(19))], (A_GARAGE, y(3)), home_lane=HOME)
+    fw = me.fw
+    fw.s, fw.t = -500, fw.plm.row_t(15)
+    fw.me.sides, fw.me.lo, fw.me.hi, fw.me.ldir = 1, 16, 17, 0
+    fw.now = 1000
+    it = claim(1, 7, 20, ldir=1, held=1)
+    it.robot, it.seq, it.state, it.lane = 3, 1, 6, 1
+    _heads(_at(it, -HOME, fw.plm.row_t(19)), -HOME, fw.plm.row_t(7))
+    fw.peers.update(it, 0, fw.plm)
+    assert claims.home_taken(fw)
+    fw.now = 20000                          # silent since: it keeps its claim
+    assert claims.home_taken(fw)
+    fw.now = fw.cfg.gone_ms + 1000          # taken for dead: no longer binds
+    assert not claims.home_taken(fw)
+    fw.now = 1000
+    it.held, it.seq = 0, 2                  # only posted: binds as well
+    fw.peers.update(it, 1000, fw.plm)
+    assert claims.home_taken(fw)
+    it.lo = 1                               # its cells a corridor clear of mine
+    it.hi, it.seq = 5, 3
+    fw.peers.update(it, 1000, fw.plm)
+    assert not claims.home_taken(fw)
+    it.lo, it.hi, it.lane, it.seq = 7, 20, 0, 4     # on the lane: claims settle it
+    fw.peers.update(it, 1000, fw.plm)
+    assert not claims.home_taken(fw)
+
+
+def test_a_robot_on_the_home_lane_does_not_detour():
+    # Its way is claimed on the home lane alone, and lane traffic passes it
+    # a corridor apart. (In chaos run 17 the homing robot "detoured" round
+    # one coming up the lane, then stepped back -- onto the lane, where it
+    # held no claim, and drove there 13 s.)
+    from firmware.itinerary import TRANSITION, DOWN
+    from firmware.plan import WP_LANE
+    w = World()
+    # (row 15 is left at its B end: home round the field's end below row 1,
+    # then up the home lane to the garage)
+    me = w.add(3, 3, [(8000, y(15))], (A_GARAGE, y(3)), home_lane=HOME)
+    w.add(2, 0, [(8000, y(19))], (A_GARAGE, y(5)), home_lane=HOME)
+    fw = me.fw
+    k = [i for i in range(1, len(fw.wk)) if fw.wk[i] == WP_LANE
+         and fw.ws[i] == fw.ws[i - 1] == -HOME][0]
+    fw.wi = k
+    fw.s, fw.t = -HOME, (fw.wt[k - 1] + fw.wt[k]) // 2
+    fw.side = 0
+    fw.now = 1000
+    it = Itinerary()
+    it.robot, it.priority, it.seq = 2, 0, 1
+    it.path_type, it.direction, it.state = TRANSITION, DOWN, 1
+    _heads(_at(it, -500, fw.t + 1000), -500, fw.t - 3000)    # down the lane towards me
+    fw.peers.update(it, 1000, fw.plm)
+    assert fw._on_home_lane(k) and not fw._on_home_lane(1)
+    fw._detour()
+    assert fw.level == 0 and fw.counters.detour_4 == 0
+
+
+def test_a_robot_behind_a_body_on_the_home_lane_steps_in_to_the_lane():
+    # Kill chaos of 2026-12-25 with the home lane (seed 16): a robot
+    # following another home on the home lane stood behind its body for
+    # good when that one died there (no detours on the home lane). Once the
+    # body is taken for dead, the robot behind it posts the rest of its way
+    # home by the lane, from where it stands (a siding for the lane's
+    # traffic), steps in and gets home.
+    w = World()
+    lead = w.add(0, 0, [(9000, y(13)), (9000, y(14))], (A_GARAGE, y(2)), home_lane=HOME)
+    back = w.add(1, 1, [(12000, y(15)), (12000, y(16))], (A_GARAGE, y(3)), home_lane=HOME)
+    k = 0
+    while not (lead.fw.state == 6 and abs(lead.x + HOME) < 30 and lead.y < -1000
+               and back.fw.home_out and abs(back.x + HOME) < 30):
+        w.step()
+        k += 1
+        assert k < 3000, "the two robots never homed one behind the other"
+    w.reboot(lead, after_ms=10 ** 9)        # dies on the home lane, ahead of the other
+    assert w.run(300, until=lambda w: w.home(back)), (back.x, back.y)
+    assert w.min_dist >= 2 * RADIUS
+    assert back.fw.home_out == 0 and back.fw.counters.sprayed == 2

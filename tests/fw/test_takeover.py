@@ -199,3 +199,30 @@ def test_a_fleet_wide_receive_outage_leaves_no_target():
     assert sprayed_once_or_more(w, b) == [1] * 9
     assert sum(b[r].fw.counters.taken_over for r in b) == 0
     assert sum(b[r].fw.counters.given_away for r in b) == 0
+
+
+def test_a_returning_robot_gives_only_the_blocks_of_those_that_took_it():
+    # Chaos 2026-12-25 (home lane, 200 runs), run 162: a robot cut off for
+    # about its takeover time was taken over by one robot only (the others
+    # heard it again just before their time came); told so, it gave all
+    # its targets away, split among all three, and the blocks of the two
+    # that had taken nothing were sprayed by nobody. Here robot 1 is cut
+    # off after its first spray, then heard by robot 0 again but not yet
+    # by robot 2: robot 2 takes it over, robot 0 does not.
+    w, b = fleet()
+    run_until_first_spray(w, b[1])
+    b[1].mute = b[1].deaf = True
+    w.run(6, until=lambda w: False)
+    b[1].mute = False
+    b[1].unheard_by = (b[2],)
+    w.run(6, until=lambda w: False)
+    assert b[2].fw.taken[0] & 2 and not b[0].fw.taken[0] & 2
+    b[1].deaf = False
+    b[1].unheard_by = ()
+    assert w.run(1500)
+    assert w.min_dist >= 600
+    n = sprayed_once_or_more(w, b)
+    assert min(n) >= 1, n
+    assert b[0].fw.counters.taken_over == 0 and b[2].fw.counters.taken_over > 0
+    given = b[1].fw.counters.given_away
+    assert 0 < given == b[2].fw.counters.taken_over, (given, b[2].fw.counters.taken_over)

@@ -36,6 +36,7 @@ class Body:
         self.y = float(y)
         self.mute = False          # True: its frames are lost
         self.deaf = False          # True: it receives nothing
+        self.unheard_by = ()       # bodies that do not receive its frames
         self.gnss_on = True
         self.fix_every = 1         # ticks from one fix to the next (a slow receiver)
         self.quality = 4
@@ -106,7 +107,8 @@ class World:
                     continue
                 for o in self.bodies:
                     # (a radio that is switched off hears nothing)
-                    if o is not b and not o.deaf and self.now >= o.start_ms:
+                    if (o is not b and not o.deaf and self.now >= o.start_ms
+                            and o not in b.unheard_by):
                         o.hal.radio.deliver((f,))
             self._spray(b)
             self._move(b)
