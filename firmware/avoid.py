@@ -490,11 +490,14 @@ def _oncoming(fw, i):
 
 
 def _lane_level(fw, s):
-    # Which lane (0 = base, 1.. = detour lanes outward) the point s is on.
-    return (_outwards(fw, s) + (fw.step >> 1)) // fw.step
+    # Which lane (0 = base, 1.. = detour lanes outward; on the home lane,
+    # 1 = the lane, inward) the point s is on.
+    return (_outwards(fw, s) + (fw.lane_step >> 1)) // fw.lane_step
 
 
 def _outwards(fw, s):
-    # mm from my base lane outwards (into the headland) to s
-    return fw.lane_base - s if fw.side == SIDE_A else s - fw.lane_base
+    # mm from my base lane outwards (into the headland; from the home lane,
+    # inwards) to s
+    d = fw.lane_base - s if fw.side == SIDE_A else s - fw.lane_base
+    return -d if fw.inward else d
 

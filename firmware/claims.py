@@ -134,9 +134,14 @@ def _off(plm, it):
     # A way on the lane whose robot stands, or heads, within sep of the
     # home lane (a detour steps out onto it; a robot leaving its garage
     # crosses it) counts as on both lanes, all of it: where along its cells
-    # it will stand out there is not in its frame.
-    return not it.lane and (_out_of(plm, it.x, it.y) > plm.home_lane - _q[1]
-                            or _out_of(plm, it.tx, it.ty) > plm.home_lane - _q[1])
+    # it will stand out there is not in its frame. So does a way on the
+    # home lane whose robot, out of its row, heads within sep of the lane
+    # (a detour in to the lane; one crossing the lane out of its row heads
+    # for the home lane).
+    if not it.lane:
+        return (_out_of(plm, it.x, it.y) > plm.home_lane - _q[1]
+                or _out_of(plm, it.tx, it.ty) > plm.home_lane - _q[1])
+    return _out_of(plm, it.x, it.y) > 0 and _out_of(plm, it.tx, it.ty) < plm.lane + _q[1]
 
 
 def _out_of(plm, x, y):
@@ -156,21 +161,26 @@ def _yet(plm, it):
     return it.lane and _out_of(plm, it.x, it.y) < plm.lane + _q[1]
 
 
-def home_taken(fw):
-    """Does a peer's way on the home lane (posted or held; a silent
-    peer's too) come within a corridor of my claimed cells on my side? Then
-    I do not step out of the lane towards it (a detour): its grant counted
-    on my staying on the lane, or will see me out there (_off)."""
+def other_taken(fw):
+    """Does a peer's way on the other lane (the home lane; from the home
+    lane, the lane) -- posted or held, a silent peer's too -- come within a
+    corridor of my claimed cells on my side? Then I do not step out
+    towards it (a detour): its grant counted on my staying on my lane, or
+    will see me out there (_off)."""
     p = fw.peers
-    side = side_of(fw.plm, fw.s)
     for i in range(p.n):
-        if p.away(i, fw.now) or p.gone(i, fw.now):
-            continue
-        it = p.its[i]
-        if it.lane and it.state != DONE and _iv(fw.plm, it, side) and _mine(fw, side):
-            fw.conflict_peer = it.robot
+        if not (p.away(i, fw.now) or p.gone(i, fw.now)) and _other_near(fw, p.its[i]):
+            fw.conflict_peer = p.its[i].robot
             return True
     return False
+
+
+def _other_near(fw, it):
+    # `it` claims a way on the other lane than mine, near my cells on my side
+    side = side_of(fw.plm, fw.s)
+    lane = 0 if fw.inward else 1
+    return (it.sides and it.lane == lane and it.state != DONE and _iv(fw.plm, it, side)
+            and _mine(fw, side))
 
 
 def _mine(fw, side):

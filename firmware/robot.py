@@ -328,6 +328,8 @@ class Firmware:
         self.direction = UP
         self.side = side_of(self.plm, self.gs)
         self.lane_base = lane_s(self.plm, self.side, c.lane_offset)
+        self.lane_step = self.step  # from one detour lane to the next
+        self.inward = False         # on the home lane: a detour steps in to the lane
         self.level = 0              # detour lane (0 = base lane)
         self.tmp_on = False         # a sideways step before the route goes on
         self.tmp_s = 0
@@ -981,10 +983,29 @@ class Firmware:
         self.path_s = self.goal_s
         self.path_t = self.goal_t
 
+    def _base(self, i):
+        # The lane my detours start from: the lane, outwards a detour step
+        # at a time; on the home lane, inwards, onto the lane itself (the
+        # home lane's detour, README "Detours and the home lane").
+        c = self.cfg
+        inward = self._on_home_lane(i)
+        if inward != self.inward:
+            self.level = 0          # (a level counts from its own base)
+            self.inward = inward
+        if inward:
+            self.lane_base = lane_s(self.plm, self.side, c.home_lane)
+            self.lane_step = c.home_lane - c.lane_offset
+        else:
+            self.lane_base = lane_s(self.plm, self.side, c.lane_offset)
+            self.lane_step = self.step
+
     def _lane_at(self, level):
+        d = level * self.lane_step
+        if self.inward:
+            d = -d
         if self.side == SIDE_A:
-            return self.lane_base - level * self.step
-        return self.lane_base + level * self.step
+            return self.lane_base - d
+        return self.lane_base + d
 
     def _arrive(self):
         """At the goal: move on. False when the robot stays (spray, home)."""
@@ -1023,7 +1044,7 @@ class Firmware:
         k = self.wk[i]
         self.row = self.wr[i]
         self.side = side_of(self.plm, self.s)
-        self.lane_base = lane_s(self.plm, self.side, self.cfg.lane_offset)
+        self._base(i)
         if k == WP_SPRAY or k == WP_EXIT or k == WP_OUT:
             self.path_type = WORKING
             self.direction = self.wd[i]
@@ -1108,8 +1129,8 @@ class Firmware:
 
     def _walled(self):
         # On the home lane, a body taken for dead ahead of me on it before
-        # my garage's spur: I do not get past it there (no detours on the
-        # home lane, _detour).
+        # my garage's spur: I did not get past it there (a detour in to the
+        # lane goes only where the lane is not claimed near me, _detour).
         i = self.wi
         return (not self.sided and i > 0 and self.ws[i - 1] == self.ws[i]
                 and self._on_home_lane(i) and claims.walled(self, self.wt[i]))
@@ -1524,17 +1545,18 @@ class Firmware:
         # Detours are lateral steps out of a headland lane, which runs along
         # t; the corners round the field ends (along s) have none.
         i = self.wi
-        if i == 0 or self.ws[i - 1] != self.ws[i] or self._on_home_lane(i):
+        if i == 0 or self.ws[i - 1] != self.ws[i]:
             return
         dt = self._lane_dt(i)
         # Lane direction, not motion direction: who is ahead in the lane.
         self.us = 0
         self.ut = 1024 if dt >= 0 else -1024
         need = avoid.detour_level(self)
-        if need > self.max_level:
-            need = self.max_level
-        if need > self.level and self.cfg.home_lane and claims.home_taken(self):
-            need = self.level           # not out onto a way on the home lane
+        top = 1 if self.inward else self.max_level
+        if need > top:
+            need = top
+        if need > self.level and self.cfg.home_lane and claims.other_taken(self):
+            need = self.level           # not onto a way claimed on the other lane
         if need > self.level:
             self.counters.detour_4 += 1
             self.counters.peer = self.detour_peer
@@ -1543,9 +1565,7 @@ class Firmware:
             self._shift(need)
 
     def _on_home_lane(self, i):
-        # Waypoint i lies on the home lane: no detours there. Its ways are
-        # claimed on it alone (a step towards the lane would leave the
-        # claim), and the lane's traffic passes a corridor apart.
+        # waypoint i lies on the home lane
         return self.cfg.home_lane and self.ws[i] == lane_s(self.plm, self.side,
                                                            self.cfg.home_lane)
 

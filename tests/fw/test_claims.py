@@ -373,9 +373,10 @@ def test_the_way_home_runs_on_the_home_lane_at_no_cost():
 
 
 def _at(it, s, t):
-    # the claimant stands at (s, t) on the paper map (s = x, t = y + 9000)
-    it.x = s
-    it.y = t - 9000
+    # the claimant stands at (s, t) on the paper map (s = x, t = y + 9000),
+    # and announces that point (_heads: where it drives to)
+    it.x = it.tx = s
+    it.y = it.ty = t - 9000
     return it
 
 
@@ -529,60 +530,84 @@ def test_no_step_out_of_the_lane_onto_a_way_home_on_the_home_lane():
     it.robot, it.seq, it.state, it.lane = 3, 1, 6, 1
     _heads(_at(it, -HOME, fw.plm.row_t(19)), -HOME, fw.plm.row_t(7))
     fw.peers.update(it, 0, fw.plm)
-    assert claims.home_taken(fw)
+    assert claims.other_taken(fw)
     fw.now = 20000                          # silent since: it keeps its claim
-    assert claims.home_taken(fw)
+    assert claims.other_taken(fw)
     fw.now = fw.cfg.gone_ms + 1000          # taken for dead: no longer binds
-    assert not claims.home_taken(fw)
+    assert not claims.other_taken(fw)
     fw.now = 1000
     it.held, it.seq = 0, 2                  # only posted: binds as well
     fw.peers.update(it, 1000, fw.plm)
-    assert claims.home_taken(fw)
+    assert claims.other_taken(fw)
     it.lo = 1                               # its cells a corridor clear of mine
     it.hi, it.seq = 5, 3
     fw.peers.update(it, 1000, fw.plm)
-    assert not claims.home_taken(fw)
+    assert not claims.other_taken(fw)
     it.lo, it.hi, it.lane, it.seq = 7, 20, 0, 4     # on the lane: claims settle it
     fw.peers.update(it, 1000, fw.plm)
-    assert not claims.home_taken(fw)
+    assert not claims.other_taken(fw)
 
 
-def test_a_robot_on_the_home_lane_does_not_detour():
-    # Its way is claimed on the home lane alone, and lane traffic passes it
-    # a corridor apart. (In chaos run 17 the homing robot "detoured" round
-    # one coming up the lane, then stepped back -- onto the lane, where it
-    # held no claim, and drove there 13 s.)
-    from firmware.itinerary import TRANSITION, DOWN
+def _on_home_leg(fw):
+    # put fw on a leg of its way home along the home lane, half way
     from firmware.plan import WP_LANE
+    k = [i for i in range(1, len(fw.wk)) if fw.wk[i] == WP_LANE
+         and fw.ws[i] == fw.ws[i - 1] == -HOME][0]
+    fw.wi = k
+    fw.s, fw.t = -HOME, (fw.wt[k - 1] + fw.wt[k]) // 2
+    fw.now = 1000
+    fw._claim()
+    return k
+
+
+def _oncoming(robot, s, t, seq=1):
+    # a robot with right of way coming down the lane at (s, t)
+    from firmware.itinerary import TRANSITION, DOWN
+    it = Itinerary()
+    it.robot, it.priority, it.seq = robot, 0, seq
+    it.path_type, it.direction, it.state = TRANSITION, DOWN, 1
+    return _heads(_at(it, s, t), s, t - 4000)
+
+
+def test_a_robot_on_the_home_lane_detours_in_to_the_lane_only_where_it_is_free():
+    # Its way is claimed on the home lane; the lane's traffic passes it a
+    # corridor apart, so a robot coming down the lane is not in its way
+    # (in chaos run 17 the homing robot "detoured" round one, as if on the
+    # lane, and stepped back onto the lane, where it held no claim). One
+    # coming down the home lane with right of way is (robots beyond each
+    # other's peer tables, 32 robots on 64 rows): it steps in to the lane
+    # round it -- unless a way on the lane is claimed near its cells.
     w = World()
     # (row 15 is left at its B end: home round the field's end below row 1,
     # then up the home lane to the garage)
     me = w.add(3, 3, [(8000, y(15))], (A_GARAGE, y(3)), home_lane=HOME)
     w.add(2, 0, [(8000, y(19))], (A_GARAGE, y(5)), home_lane=HOME)
     fw = me.fw
-    k = [i for i in range(1, len(fw.wk)) if fw.wk[i] == WP_LANE
-         and fw.ws[i] == fw.ws[i - 1] == -HOME][0]
-    fw.wi = k
-    fw.s, fw.t = -HOME, (fw.wt[k - 1] + fw.wt[k]) // 2
-    fw.side = 0
-    fw.now = 1000
-    it = Itinerary()
-    it.robot, it.priority, it.seq = 2, 0, 1
-    it.path_type, it.direction, it.state = TRANSITION, DOWN, 1
-    _heads(_at(it, -500, fw.t + 1000), -500, fw.t - 3000)    # down the lane towards me
-    fw.peers.update(it, 1000, fw.plm)
-    assert fw._on_home_lane(k) and not fw._on_home_lane(1)
+    k = _on_home_leg(fw)
+    fw.me.sides, fw.me.lo, fw.me.hi, fw.me.ldir, fw.me.lane = 1, 1, 3, 0, 1
+    assert fw.inward and fw._on_home_lane(k) and not fw._on_home_lane(1)
+    fw.peers.update(_oncoming(2, -500, fw.t + 1000), 1000, fw.plm)     # on the lane
     fw._detour()
     assert fw.level == 0 and fw.counters.detour_4 == 0
+    fw.peers.update(_oncoming(2, -HOME, fw.t + 1000, 2), 1000, fw.plm)  # on the home lane
+    it = claim(1, 1, 4, ldir=0, held=1)     # a way on the lane near my cells
+    it.robot, it.seq, it.state = 4, 1, 1
+    _at(it, 300, fw.plm.row_t(1))
+    fw.peers.update(it, 1000, fw.plm)
+    fw._detour()
+    assert fw.level == 0                    # not in to a way claimed on the lane
+    it.lo, it.hi, it.seq = 8, 9, 2          # that way a corridor clear of mine
+    _at(it, 300, fw.plm.row_t(8))
+    fw.peers.update(it, 1000, fw.plm)
+    fw._detour()
+    assert fw.level == 1 and fw.counters.detour_4 == 1
+    assert fw.goal_s == -500                # in, onto the lane
 
 
-def test_a_robot_behind_a_body_on_the_home_lane_steps_in_to_the_lane():
+def test_a_robot_behind_a_body_on_the_home_lane_gets_round_it():
     # Kill chaos of 2026-12-25 with the home lane (seed 16): a robot
     # following another home on the home lane stood behind its body for
-    # good when that one died there (no detours on the home lane). Once the
-    # body is taken for dead, the robot behind it posts the rest of its way
-    # home by the lane, from where it stands (a siding for the lane's
-    # traffic), steps in and gets home.
+    # good when that one died there (no detours on the home lane then).
     w = World()
     lead = w.add(0, 0, [(9000, y(13)), (9000, y(14))], (A_GARAGE, y(2)), home_lane=HOME)
     back = w.add(1, 1, [(12000, y(15)), (12000, y(16))], (A_GARAGE, y(3)), home_lane=HOME)
@@ -595,4 +620,8 @@ def test_a_robot_behind_a_body_on_the_home_lane_steps_in_to_the_lane():
     w.reboot(lead, after_ms=10 ** 9)        # dies on the home lane, ahead of the other
     assert w.run(300, until=lambda w: w.home(back)), (back.x, back.y)
     assert w.min_dist >= 2 * RADIUS
-    assert back.fw.home_out == 0 and back.fw.counters.sprayed == 2
+    # round the body in on the lane: a detour in (the lane is free near
+    # it), or else, once the body is taken for dead, its way home by the
+    # lane from where it stands
+    c = back.fw.counters
+    assert (c.detour_4 >= 1 or back.fw.home_out == 0) and c.sprayed == 2
