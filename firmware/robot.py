@@ -988,7 +988,7 @@ class Firmware:
         # at a time; on the home lane, inwards, onto the lane itself (the
         # home lane's detour, README "Detours and the home lane").
         c = self.cfg
-        inward = self._on_home_lane(i)
+        inward = self._wp_on_home_lane(i)
         if inward != self.inward:
             self.level = 0          # (a level counts from its own base)
             self.inward = inward
@@ -1132,8 +1132,9 @@ class Firmware:
         # my garage's spur: I did not get past it there (a detour in to the
         # lane goes only where the lane is not claimed near me, _detour).
         i = self.wi
-        return (not self.sided and i > 0 and self.ws[i - 1] == self.ws[i]
-                and self._on_home_lane(i) and claims.walled(self, self.wt[i]))
+        # (self.inward: _claim just found waypoint i on the home lane)
+        return (self.inward and not self.sided and i > 0 and self.ws[i - 1] == self.ws[i]
+                and claims.walled(self, self.wt[i]))
 
     def _step_in(self):
         # The rest of my way home by the lane, from a sideways step in to it
@@ -1564,7 +1565,7 @@ class Firmware:
         elif need < self.level:
             self._shift(need)
 
-    def _on_home_lane(self, i):
+    def _wp_on_home_lane(self, i):
         # waypoint i lies on the home lane
         return self.cfg.home_lane and self.ws[i] == lane_s(self.plm, self.side,
                                                            self.cfg.home_lane)

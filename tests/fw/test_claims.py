@@ -585,7 +585,7 @@ def test_a_robot_on_the_home_lane_detours_in_to_the_lane_only_where_it_is_free()
     fw = me.fw
     k = _on_home_leg(fw)
     fw.me.sides, fw.me.lo, fw.me.hi, fw.me.ldir, fw.me.lane = 1, 1, 3, 0, 1
-    assert fw.inward and fw._on_home_lane(k) and not fw._on_home_lane(1)
+    assert fw.inward and fw._wp_on_home_lane(k) and not fw._wp_on_home_lane(1)
     fw.peers.update(_oncoming(2, -500, fw.t + 1000), 1000, fw.plm)     # on the lane
     fw._detour()
     assert fw.level == 0 and fw.counters.detour_4 == 0
