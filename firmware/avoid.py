@@ -177,12 +177,21 @@ def _goes_on(fw, i):
 
 def _blocks_entry(fw, i):
     # peer i's body stands in the way into row want_row by its entry end
-    # for want_dir (in the row's end or in the lane before it)
+    # for want_dir (in the row's end or in the lane before it): where it
+    # was last heard, or where it may have coasted to (the motion check
+    # stops me for either; a body found by one and not the other kept a
+    # robot at a row's end for good)
     p = fw.peers
-    dt = p.t[i] - fw.plm.row_t(fw.want_row)
+    if _at_entry(fw, p.s[i], p.t[i]):
+        return True
+    return _along_way(fw, i, _coast(fw)) and _at_entry(fw, _p[0], _p[1])
+
+
+def _at_entry(fw, s, t):
+    dt = t - fw.plm.row_t(fw.want_row)
     if dt >= fw.corridor or dt <= -fw.corridor:
         return False
-    d = p.s[i] if fw.want_dir == A_TO_B else fw.plm.length - p.s[i]
+    d = s if fw.want_dir == A_TO_B else fw.plm.length - s
     return -(fw.cfg.lane_offset + fw.corridor) < d < fw.gate + fw.corridor
 
 

@@ -199,21 +199,29 @@ def home_clear(fw):
     the home lane would wall it in (it cannot detour round it on a lane its
     claim does not hold). Decided when the way home is posted, and said in
     its frame (`lane`), so every robot knows which lane the claim is on."""
-    p = fw.peers
-    for i in range(p.n):
-        if p.gone(i, fw.now) and _on_home_lane(fw, p.s[i]):
-            return False
-    return True
+    return not _dead_on_lane(fw, _home_side(fw), None)
 
 
 def walled(fw, end_t):
     """Does a body taken for dead stand on the home lane ahead of me on my
     way along it to end_t (or within a corridor beyond)?"""
-    p = fw.peers
-    for i in range(p.n):
-        if p.gone(i, fw.now) and _on_home_lane(fw, p.s[i]) and _before(fw, p.t[i], end_t):
+    return _dead_on_lane(fw, _home_side(fw), end_t)
+
+
+def _dead_on_lane(fw, side, end_t):
+    # a body taken for dead within a corridor of the home lane on `side`
+    # (with end_t, only one ahead of me on my way along it to end_t)
+    for i in range(fw.peers.n):
+        if _dead_at(fw, i, side, end_t):
             return True
     return False
+
+
+def _dead_at(fw, i, side, end_t):
+    p = fw.peers
+    if not (p.gone(i, fw.now) and _home_lane_near(fw, side, p.s[i])):
+        return False
+    return end_t is None or _before(fw, p.t[i], end_t)
 
 
 def _before(fw, t, end_t):
@@ -227,9 +235,15 @@ def _before(fw, t, end_t):
     return 0 < a < e + fw.corridor
 
 
-def _on_home_lane(fw, s):
-    d = -s if side_of(fw.plm, fw.gs) == 0 else s - fw.plm.length
-    d -= fw.cfg.home_lane
+def _home_side(fw):
+    # the side whose home lane I mean: my garage's, or on the passing lane
+    # the one I am on
+    return side_of(fw.plm, fw.s if fw.outer else fw.gs)
+
+
+def _home_lane_near(fw, side, s):
+    # s lies within a corridor of the home lane on `side`
+    d = (-s if side == 0 else s - fw.plm.length) - fw.cfg.home_lane
     return -fw.corridor < d < fw.corridor
 
 
@@ -260,7 +274,7 @@ def way(fw, i):
         if k == WP_ENTRY:
             _end(fw, fw.gate + _hold_ups(fw, i))
             fw.me.into = 1
-            fw.me.lane = 0
+            fw.me.lane = fw.outer
             fw.me.dside = side_of(fw.plm, fw.ws[i])
             return fw.wr[i]
         if k == WP_GARAGE:
@@ -388,7 +402,9 @@ def free(fw):
     only such claims are held ones that lie ahead of me on the lane my way
     ends on, far enough that I gain a row's pitch driving up to them:
     granted, my claim yields to them (I stop short of their cells, `hold`).
-    0: neither."""
+    0: neither. (A way on the passing lane: _free_out.)"""
+    if fw.outer:
+        return _free_out(fw)
     y = 1
     for i in range(fw.peers.n):
         if _contests(fw, i):
@@ -399,11 +415,20 @@ def free(fw):
     return y
 
 
+def _waits(fw, i):
+    # Peer i's claim yields, and it has no right of way over me: I do not
+    # yield to it (nor wait out on the passing lane for it). A robot waits
+    # on its way only for a claim that yields to nobody, or for one of a
+    # robot with right of way: along any chain of such waits the priority
+    # rises, and it ends at a robot that drives on -- no two robots stop
+    # for each other, nor any ring of them.
+    return fw.peers.its[i].yields and not outranks(fw, i)
+
+
 def _yieldable(fw, i):
-    # A claim that yields itself cannot be yielded to: so no two robots
-    # stop for each other. A crossing yields only on its far side.
+    # (A claim that yields: _waits.) A crossing yields only on its far side.
     it = fw.peers.its[i]
-    if not it.held or it.yields or not _iv(fw.plm, it, fw.me.dside):
+    if not it.held or _waits(fw, i) or not _iv(fw.plm, it, fw.me.dside):
         return False
     if fw.me.sides == 3 and _side_overlap(fw.plm, fw.me, it, fw.corridor, 1 - fw.me.dside):
         return False
@@ -436,7 +461,10 @@ def _hold_t(fw, it):
 def hold(fw):
     """My claim yields: is a held claim that does not yield itself still
     overlapping it on that lane? Then fw.hold_t is the t I drive no
-    further than there."""
+    further than there. (On the passing lane: is a held way on the lane
+    over the cell where I cross into my next row? Then I wait out there.)"""
+    if fw.outer:
+        return _hold_out(fw)
     p = fw.peers
     found = False
     for i in range(p.n):
@@ -449,6 +477,141 @@ def hold(fw):
                 fw.conflict_peer = p.its[i].robot
                 found = True
     return found
+
+
+# -- the passing lane -----------------------------------------------------------
+# With a home lane, a way from one row to the next on the same side may run
+# out on the home lane (fw.outer; `lane` set in its frame, `into` too). It
+# crosses the lane twice: out of my row, and into the next one. The lane's
+# traffic passes it a corridor apart everywhere else, so a way on the lane
+# contests it only at those two cells (_crosses counts them for every
+# other robot: such a way is never granted over them while mine is held).
+
+
+def _free_out(fw):
+    # A way on the lane that contests mine only where I cross it: out of my
+    # row, cleared if I am out across it before its robot can get there;
+    # into my next one, if it is held (I wait out on the home lane while it
+    # covers that cell, _hold_out). Any other contest: not free. Granted, a
+    # way on the passing lane always yields (2): it waits for ways on the
+    # lane, so none may wait for it.
+    for i in range(fw.peers.n):
+        if _contests(fw, i) and not _crossing(fw, i):
+            fw.conflict_peer = fw.peers.its[i].robot
+            return 0
+    return 2
+
+
+def _crossing(fw, i):
+    it = fw.peers.its[i]
+    if it.lane or it.sides == 3 or not it.into or not _iv(fw.plm, it, fw.me.sides >> 1):
+        return False
+    _q[0] = fw.me.sides >> 1
+    _q[1] = fw.corridor
+    if _off(fw.plm, it):
+        return False            # (out there on the home lane itself)
+    if _in(fw.plm, _cross_end(fw.me), 0) and (not it.held or _waits(fw, i)):
+        return False
+    return not _in(fw.plm, _cross_start(fw.me), 0) or _out_first(fw, i)
+
+
+def _cross_start(it):
+    return it.hi if it.ldir else it.lo
+
+
+def _cross_end(it):
+    return it.lo if it.ldir else it.hi
+
+
+def _out_first(fw, i):
+    # I am out across the lane onto the home lane before peer i can be
+    # within a corridor of where I cross it, even at full speed from where
+    # it may be by now; with a turn and the news about me (twice the delay
+    # designed for) to spare
+    _m[0] = _m[1] = fw.t
+    d = _dist_to(fw, i, fw.me.sides >> 1) - fw.corridor - _drift(fw, i)
+    return d > _abs(fw.s - lane_s(fw.plm, fw.me.sides >> 1, fw.cfg.home_lane)) + _spare(fw)
+
+
+def _spare(fw):
+    return fw.turn_mm + fw.news_mm
+
+
+def _abs(a):
+    return a if a >= 0 else -a
+
+
+def _hold_out(fw):
+    p = fw.peers
+    for i in range(p.n):
+        if _binds_out(fw, i):
+            fw.conflict_peer = p.its[i].robot
+            return True
+    return False
+
+
+def _binds_out(fw, i):
+    # A held way on the lane (or round the field's end) over the cell where
+    # I cross into my next row, whose robot may be within a corridor of it
+    # before I am in, past the gate. (A way on the home lane is not: the
+    # only one held with mine follows me there.)
+    p = fw.peers
+    if p.away(i, fw.now) or p.gone(i, fw.now):
+        return False
+    it = p.its[i]
+    if it.state == DONE or not it.held or (it.lane and it.sides != 3) or _waits(fw, i):
+        return False
+    if not _iv(fw.plm, it, fw.me.sides >> 1):
+        return False
+    _q[1] = fw.corridor
+    return _in(fw.plm, _cross_end(fw.me), 0) and not _in_first(fw, i)
+
+
+def _in_first(fw, i):
+    _m[0] = _m[1] = cell_t(fw.plm, _cross_end(fw.me))
+    d = _dist_to(fw, i, fw.me.sides >> 1) - fw.corridor - _drift(fw, i)
+    return d > _in_mm(fw) + _spare(fw) + fw.turn_mm
+
+
+def _in_mm(fw):
+    # my way from here into my next row, past its gate
+    e = 0 if fw.me.sides == 1 else fw.plm.length
+    return _abs(fw.t - _m[0]) + _abs(fw.s - e) + fw.gate
+
+
+def worth_passing(fw):
+    """Would I wait on the lane for longer than the passing lane costs (out
+    to the home lane and back, and a turn)? The wait: until the last robot
+    whose claim contests mine is a corridor past my cells, driving on at
+    full speed from where it was heard."""
+    w = 0
+    for i in range(fw.peers.n):
+        if _contests(fw, i):
+            d = _clear_mm(fw, i)
+            if d > w:
+                w = d
+    return w > 2 * (fw.cfg.home_lane - fw.cfg.lane_offset) + fw.turn_mm
+
+
+def _clear_mm(fw, i):
+    it = fw.peers.its[i]
+    _iv(fw.plm, fw.me, fw.me.sides >> 1)
+    if it.ldir:
+        return fw.peers.t[i] - cell_t(fw.plm, _r[0]) + fw.corridor
+    return cell_t(fw.plm, _r[1]) + fw.corridor - fw.peers.t[i]
+
+
+def lane_clear(fw):
+    """No robot taken for dead stands within a corridor of the home lane
+    on my side (a way on the passing lane could not get round it)."""
+    return not _dead_on_lane(fw, side_of(fw.plm, fw.s), None)
+
+
+def beyond_lane(fw):
+    """A corridor or more beyond the lane, out in the headland on my side:
+    the lane's traffic passes me."""
+    d = -fw.s if side_of(fw.plm, fw.s) == 0 else fw.s - fw.plm.length
+    return d >= fw.cfg.lane_offset + fw.corridor
 
 
 def _behind(fw):
@@ -468,7 +631,7 @@ def _binds(fw, i):
     if p.away(i, fw.now) or p.gone(i, fw.now):
         return False
     it = p.its[i]
-    if it.state == DONE or not it.held or it.yields:
+    if it.state == DONE or not it.held or _waits(fw, i):
         return False
     return (_side_overlap(fw.plm, fw.me, it, fw.corridor, fw.me.dside)
             and not _follow(fw, i))
@@ -521,7 +684,7 @@ def _walled_behind(fw, i):
     # the body, to where my way runs or crosses the home lane.
     it = fw.peers.its[i]
     return (it.lane and it.sides == fw.me.sides and it.ldir == fw.me.ldir
-            and _on_home_lane(fw, fw.peers.s[i])
+            and _home_lane_near(fw, _home_side(fw), fw.peers.s[i])
             and _ahead(fw, i, fw.t, fw.me.ldir) <= -fw.corridor)
 
 

@@ -147,34 +147,39 @@ def entry_side(direction):
     return SIDE_A if direction == A_TO_B else SIDE_B
 
 
-def transition(plm, s0, t0, side1, t1, lane, lane1=0):
+def transition(plm, s0, t0, side1, t1, lane, lane1=0, lane0=0):
     """Transition path from (s0, t0), outside the rows, to the lane point of
     side1 at offset t1. On the other side of the field it goes round the
     nearer end of the field (outside the first or the last row). On side1
-    it runs `lane1` mm out (0: `lane`), on the side it starts on `lane`."""
+    it runs `lane1` mm out (0: `lane`), on the side it starts on `lane0`
+    (0: `lane`; on one side, `lane0` if given, else `lane1`)."""
     side0 = side_of(plm, s0)
-    l1 = lane_s(plm, side1, lane1 or lane)
+    l0 = lane_s(plm, side0, lane0 or lane)
     if side0 == side1:
+        l1 = l0 if lane0 else lane_s(plm, side1, lane1 or lane)
         return [(l1, t0), (l1, t1)]
+    l1 = lane_s(plm, side1, lane1 or lane)
     below = -plm.spacing
     above = plm.rows * plm.spacing
     te = below if abs(t0 - below) + abs(t1 - below) <= abs(t0 - above) + abs(t1 - above) else above
-    l0 = lane_s(plm, side0, lane)
     return [(l0, t0), (l0, te), (l1, te), (l1, t1)]
 
 
-def route(plm, paths, start, garage, lane, first_row=0, home_lane=0):
+def route(plm, paths, start, garage, lane, first_row=0, home_lane=0, start_lane=0):
     """Waypoints for `paths` from field point `start` (s, t) and home to
     `garage` (s, t): [(s, t, kind, row), ...]. `first_row` is the row the
     robot is leaving (0 = none), so the first transition knows it. The way
-    home runs on the lane `home_lane` mm out (0: `lane`)."""
+    home runs on the lane `home_lane` mm out (0: `lane`); the first
+    transition, on the side it starts on, on the lane `start_lane` mm out
+    (0: `lane`; a robot standing on the home lane)."""
     out = []
     s, t = start
     for lp in paths:
         tj = plm.row_t(lp.row)
         side = entry_side(lp.direction)
-        for p in transition(plm, s, t, side, tj, lane):
+        for p in transition(plm, s, t, side, tj, lane, 0, start_lane):
             out.append((p[0], p[1], WP_LANE, lp.row))
+        start_lane = 0
         s_in = 0 if side == SIDE_A else plm.length
         s_out = plm.length - s_in
         out.append((s_in, tj, WP_ENTRY, lp.row))
@@ -185,7 +190,7 @@ def route(plm, paths, start, garage, lane, first_row=0, home_lane=0):
         t = tj
         out.append((s, t, WP_OUT, lp.row))
     gs, gt = garage
-    for p in transition(plm, s, t, side_of(plm, gs), gt, lane, home_lane):
+    for p in transition(plm, s, t, side_of(plm, gs), gt, lane, home_lane, start_lane):
         out.append((p[0], p[1], WP_LANE, 0))
     out.append((gs, gt, WP_GARAGE, 0))
     return out

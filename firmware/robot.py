@@ -70,7 +70,7 @@ from firmware.peers import PeerTable, age
 from firmware.plan import lane_offset as default_lane
 from firmware.plan import (A_TO_B, B_TO_A, LocalPath, defer_row, garage_path,
                            move_row, route, route_ms,
-                           side_of, lane_s,
+                           side_of, lane_s, entry_side,
                            resume_path, row_exit, row_work,
                            WP_LANE, WP_ENTRY, WP_SPRAY, WP_EXIT, WP_OUT,
                            WP_GARAGE, SIDE_A, SIDE_B)
@@ -118,7 +118,7 @@ class Config:
                  first_direction=None, max_delay_ms=1000, settle_ms=None,
                  lane_claims=True, radio_range_mm=0, gone_ms=30000, coast_ms=300,
                  adaptive=False, turn_ms=0, mission=None, owners=None, fleet=0,
-                 takeover_ms=0, home_lane=0):
+                 takeover_ms=0, home_lane=0, passing=True):
         self.robot = robot
         self.priority = priority
         self.plm = plm
@@ -141,6 +141,11 @@ class Config:
         self.home_lane = home_lane
         plm.lane = self.lane_offset
         plm.home_lane = home_lane
+        # With a home lane, a way from one row to the next on the same side
+        # whose lane is taken (a robot coming the other way) may run out on
+        # the home lane instead: the passing lane (claims.py, README "The
+        # passing lane")
+        self.passing = bool(passing and home_lane)
         self.detour_step = detour_step if detour_step else max(
             2 * radius + radius // 2, (headland - self.lane_offset) // 2)
         self.detour_distance = detour_distance if detour_distance else 2 * safe_distance
@@ -211,6 +216,8 @@ class Counters:
              "taken_over",
              # ... and of mine that others took while I was cut off (rule 2)
              "given_away",
+             # ways to my next row moved out onto the passing lane
+             "passes",
              # not a count: the robot the last avoidance decision was about
              # (-1: none or many), so the sim's event can name it
              "peer")
@@ -287,6 +294,7 @@ class Firmware:
         self.blockers = []          # robots whose dead bodies made me give targets up
         self.way_mm = 0             # my claimed way into my next siding, with margins (claims.way)
         self.home_out = 0           # 1: my route home runs on the home lane
+        self.outer = 0              # 1: my way to my next row runs on the home lane
         self.sided = False          # on the home lane behind a body: posting a way by the lane
         # a claim that I am through before a peer can get there does not
         # wait for it: margin for hold-ups on a way into a row whose first
@@ -577,10 +585,17 @@ class Firmware:
         # empty plan (every target done or given up on a re-plan) goes home
         # by the lanes too, never straight across the crop.
         self.home_out = 0
+        self.outer = 0
         if todo or lead is not None or hypot(s0 - self.gs, t0 - self.gt) > self.cfg.radius:
+            # From out on the home lane (passing, or re-planned there), on
+            # along it to where I cross in: stepping in to the lane where I
+            # stand could be where a body or the lane's traffic is
+            out = 0 if lead else self._out_there(s0)
             wps = route(self.plm, todo, (s0, t0), (self.gs, self.gt),
-                        self.cfg.lane_offset, 0, self.cfg.home_lane)
+                        self.cfg.lane_offset, 0, self.cfg.home_lane, out)
             self.home_out = 1 if self.cfg.home_lane else 0
+            if out and todo and entry_side(todo[0].direction) == side_of(self.plm, s0):
+                self.outer = 1          # a way on the passing lane
         else:
             wps = [(self.gs, self.gt, WP_GARAGE, 0)]
         dirs = {}
@@ -785,7 +800,11 @@ class Firmware:
     def _rebuild(self):
         # The route for the new plan from here. Still in my row: out by the
         # end I was heading for (never turning back in a row, where a robot
-        # may follow me), then the new plan.
+        # may follow me), then the new plan. (A way I had moved out onto the
+        # passing lane goes back onto the lane first: the new plan's claim
+        # is the lane's, _build_route.)
+        if self.outer:
+            self._leg_lane(0)
         lead = []
         i = self.wi
         while i < len(self.wk) and (self.wk[i] == WP_EXIT or self.wk[i] == WP_OUT):
@@ -1069,7 +1088,7 @@ class Firmware:
         m = self.me
         k = self.wk[self.wi]
         inside = claims.in_row(self)
-        if m.held and self.home_out and self._walled():
+        if m.held and (self.home_out or self.outer) and self._walled():
             self._step_in()
         if m.held:
             if not (self.path_type == WORKING and self.row == self.claim_row):
@@ -1081,11 +1100,13 @@ class Firmware:
                     if claims.hold(self):
                         self.stop_code_next = avoid.CLAIM
                         return 3
-                    m.yields = 0        # nothing left to yield to
+                    if not self.outer:
+                        m.yields = 0    # nothing left to yield to
                 return 1
             if not claims.past_entry_gate(self):
                 return 1                # entering my next row
             self._release()             # in my next siding: released
+            self.outer = 0
         if not (self.parked or self.sided or (inside and k != WP_SPRAY and k != WP_ENTRY)):
             m.sides = 0
             if not (inside or claims.in_spur(self)):
@@ -1119,13 +1140,62 @@ class Firmware:
         f = 0
         if age(self.now, self.claim_since) >= self.cfg.settle_ms:
             f = claims.free(self)
+            if not f and self._may_pass() and self._other_lane():
+                return 2                # posted anew, on the other lane
         if f and claims.heard(self):
             m.held = 1
-            m.yields = 1 if f == 2 else 0
+            # (a way on the passing lane always yields: it waits out there
+            # for what it crosses, so none may wait for it, claims.hold)
+            m.yields = 1 if f == 2 or self.outer else 0
             self.parked = self.sided = False
             self.counters.claims += 1
             return 1
         return 0 if self.parked or self.sided else 2
+
+    def _out_there(self, s0):
+        # the home lane, if I stand on it (beyond the lane, within a
+        # corridor of the home lane, no body taken for dead near it), else 0
+        c = self.cfg
+        if not c.passing:
+            return 0
+        d = -s0 if side_of(self.plm, s0) == 0 else s0 - self.plm.length
+        if not (c.lane_offset + self.corridor <= d < c.home_lane + self.corridor):
+            return 0
+        return c.home_lane if claims.lane_clear(self) else 0
+
+    def _may_pass(self):
+        # My way from this row to the next on this side may run on the
+        # home lane (the passing lane), where no body stands on it.
+        m = self.me
+        return (self.cfg.passing and m.into and m.sides == 1 << self.side
+                and m.dside == self.side and not self.sided and claims.in_row(self)
+                and claims.lane_clear(self) and (self.outer or claims.worth_passing(self)))
+
+    def _other_lane(self):
+        # My way is not free on its lane: is it on the other one? Then it
+        # is posted anew there (its peers must hear it again).
+        self._leg_lane(1 - self.outer)
+        self.claim_row = claims.way(self, self.wi)
+        if claims.free(self):
+            self.claim_since = self.now
+            self.peers.post((self.me.seq + 1) & 0xFFFF)
+            if self.outer:
+                self.counters.passes += 1
+            return True
+        self._leg_lane(1 - self.outer)
+        self.claim_row = claims.way(self, self.wi)
+        return False
+
+    def _leg_lane(self, outer):
+        # the lane points of my way to my next row onto the lane (0) or the
+        # home lane (1)
+        s = lane_s(self.plm, self.side, self.cfg.home_lane if outer else self.cfg.lane_offset)
+        k = self.wi
+        while k < len(self.wk) and self.wk[k] != WP_ENTRY:
+            if self.wk[k] == WP_OUT or self.wk[k] == WP_LANE:
+                self.ws[k] = s
+            k += 1
+        self.outer = outer
 
     def _walled(self):
         # On the home lane, a body taken for dead ahead of me on it before
@@ -1149,7 +1219,10 @@ class Firmware:
         self.counters.replans += 1
 
     def _home_on_lane(self):
-        # the rest of my way home moved from the home lane to the lane
+        # the rest of my way home moved from the home lane to the lane (and
+        # my way to my next row, if it ran there)
+        if self.outer:
+            self._leg_lane(0)
         side = side_of(self.plm, self.gs)
         far = lane_s(self.plm, side, self.cfg.home_lane)
         near = lane_s(self.plm, side, self.cfg.lane_offset)
@@ -1269,6 +1342,9 @@ class Firmware:
     def _to_hold(self):
         # My claim yields (claims.hold): on the lane my way ends on, drive
         # no further than hold_t. True when there (stop).
+        if self.outer:
+            # on the passing lane: out there, before I cross in
+            return self.wk[self.wi] == WP_ENTRY and claims.beyond_lane(self)
         if side_of(self.plm, self.s) != self.me.dside:
             return False            # (a crossing, not round its corner yet)
         h = self.hold_t

@@ -109,6 +109,7 @@ class Robots:
     cmd_timeout: float = 0.3            # s: the motor watchdog (a body stops on older commands)
     takeover: float = 30.0              # s: a robot silent so long has its targets taken over (0: never)
     home_lane: bool = False             # ways home on a lane of their own, where there is room
+    passing_lane: bool = True           # with the home lane: a blocked way to the next row may pass on it
 
 
 @dataclass
@@ -258,7 +259,7 @@ def _one_line(e) -> str:
 _SCHEMA = {
     "field": ("a1", "b1", "spacing", "rows", "headland", "origin"),
     "robots": ("count", "priorities", "speed", "radius", "turn_rate", "garage", "cmd_timeout",
-               "takeover", "home_lane"),
+               "takeover", "home_lane", "passing_lane"),
     "targets": ("count", "seed", "assignment", "points", "owners"),
     "timing": ("tick", "spray", "safe_distance", "max_time", "stall_time"),
     "radio": ("loss", "delay", "range"),
@@ -535,9 +536,12 @@ def _build(raw, ctx, source, default_name, *, robots=None, targets=None, seed=No
     home_lane = val(S, "home_lane")
     if not isinstance(home_lane, bool):
         raise ctx.err(S, "home_lane", home_lane, "must be true or false")
+    passing_lane = val(S, "passing_lane")
+    if not isinstance(passing_lane, bool):
+        raise ctx.err(S, "passing_lane", passing_lane, "must be true or false")
     rob = Robots(count=count, priorities=priorities, speed=speed, radius=radius,
                  turn_rate=turn_rate, garage=garage, cmd_timeout=cmd_timeout, takeover=takeover,
-                 home_lane=home_lane)
+                 home_lane=home_lane, passing_lane=passing_lane)
 
     # -- targets
     S = "targets"

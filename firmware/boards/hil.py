@@ -35,7 +35,8 @@ def config_from_dict(d):
                   turn_ms=d.get("turn_ms", 0),
                   mission=[tuple(p) for p in d["mission"]] if "mission" in d else None,
                   owners=d.get("owners"), fleet=d.get("fleet", 0),
-                  takeover_ms=d.get("takeover_ms", 0), home_lane=d.get("home_lane", 0))
+                  takeover_ms=d.get("takeover_ms", 0), home_lane=d.get("home_lane", 0),
+                  passing=d.get("passing", 1))
 
 
 class _PoolRadio(memory.Radio):

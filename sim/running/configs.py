@@ -52,6 +52,8 @@ def robot_configs(sc, method):
             "turn_ms": int(round(90000.0 / r.turn_rate)),
             # the lane robots take home, the same for every robot (0: none)
             "home_lane": home,
+            # a blocked way to the next row may run on the home lane (README, "The passing lane")
+            "passing": 1 if home and r.passing_lane else 0,
         })
     return out
 

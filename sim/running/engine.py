@@ -426,6 +426,8 @@ class Run:
                 "taken_over": c["taken_over"],
                 # ... and of its own that others took while it was cut off
                 "given_away": c["given_away"],
+                # ways to its next row it ran on the passing lane
+                "passes": c["passes"],
                 "unresponsive": i in self.unresponsive,
                 "watchdog_stops": self.watchdog_stops[j],
             })

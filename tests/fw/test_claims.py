@@ -287,28 +287,31 @@ def test_parking_beside_a_parked_neighbour():
 
 # -- claims that yield ---------------------------------------------------------------
 
-def test_a_claim_that_yields_cannot_be_yielded_to():
+def test_a_claim_that_yields_is_yielded_to_only_by_robots_it_outranks():
     # Two claims that stop for each other would both stand on the lane for
-    # ever: a held claim may be yielded to only if it does not yield itself.
-    w = World()
-    me = w.add(0, 1, [(8000, y(19))], (A_GARAGE, y(8)))
-    other = w.add(1, 0, [(8000, y(2))], (A_GARAGE, y(11)))
-    fw = me.fw
-    fw.s, fw.t = 300, fw.plm.row_t(19)          # at my gate in row 19, going home
-    fw.me.sides, fw.me.lo, fw.me.hi, fw.me.ldir = 1, 8, 19, 1
-    p = fw.peers
-    it = claim(1, 2, 11, ldir=0, held=1)        # coming up the lane to cell 11
-    it.robot = 1
-    it.seq = 1
-    it.state = 1
-    p.update(it, 0, fw.plm)
-    fw.now = 0
-    i = p.find(1)
-    assert claims._yieldable(fw, i)             # 11 m + 1.7 m: ahead of me by 6.3 m
-    it.yields = 1
-    p.its[i].yields = 1
-    assert not claims._yieldable(fw, i)
-    assert other.fw is not None
+    # ever: a held claim that yields itself may be yielded to only by a
+    # robot it has right of way over, so along a chain of such waits the
+    # priority rises and no ring can form.
+    for mine, theirs, after in ((1, 0, True), (0, 1, False)):
+        w = World()
+        me = w.add(0, mine, [(8000, y(19))], (A_GARAGE, y(8)))
+        w.add(1, theirs, [(8000, y(2))], (A_GARAGE, y(11)))
+        fw = me.fw
+        fw.s, fw.t = 300, fw.plm.row_t(19)          # at my gate in row 19, going home
+        fw.me.sides, fw.me.lo, fw.me.hi, fw.me.ldir = 1, 8, 19, 1
+        p = fw.peers
+        it = claim(1, 2, 11, ldir=0, held=1)        # coming up the lane to cell 11
+        it.robot = 1
+        it.priority = theirs
+        it.seq = 1
+        it.state = 1
+        p.update(it, 0, fw.plm)
+        fw.now = 0
+        i = p.find(1)
+        assert claims._yieldable(fw, i)             # 11 m + 1.7 m: ahead of me by 6.3 m
+        p.its[i].yields = 1
+        assert claims._yieldable(fw, i) is after
+        assert claims._waits(fw, i) is not after
 
 
 def test_a_robot_drives_up_to_a_held_claim_it_yields_to():
@@ -625,3 +628,49 @@ def test_a_robot_behind_a_body_on_the_home_lane_gets_round_it():
     # lane from where it stands
     c = back.fw.counters
     assert (c.detour_4 >= 1 or back.fw.home_out == 0) and c.sprayed == 2
+
+
+def test_a_robot_passes_one_coming_down_its_lane_on_the_home_lane():
+    # Mine works rows 3, 4, 5: out of row 4 at its A end, up the lane into
+    # row 5. The other, with right of way, comes down that lane from row 12
+    # into row 2 just then. On the lane mine waits at its gate until the
+    # other is a corridor past row 5; on the passing lane it goes out
+    # there, waits for the other to pass and crosses in behind it.
+    home = {}
+    for passing in (False, True):
+        w = World()
+        me = w.add(0, 1, [(8000, y(j)) for j in (3, 4, 5)], (A_GARAGE, y(1)),
+                   home_lane=HOME, passing=passing)
+        w.add(1, 0, [(8000, y(12)), (8000, y(2))], (B_GARAGE, y(16)), start_ms=28000,
+              home_lane=HOME, passing=passing)
+        assert w.run(300, until=lambda w: w.home(me))
+        home[passing] = w.now
+        assert me.fw.counters.passes == (1 if passing else 0)
+        out = [p for p in me.path if abs(p[0] + HOME) < 50 and y(4) < p[1] < y(5)]
+        assert bool(out) == passing             # out on the home lane between rows 4 and 5
+        clean(w)
+    assert home[True] < home[False] - 5000, home
+
+
+def test_a_robot_out_on_the_passing_lane_gets_round_a_body_at_its_crossing():
+    # Chaos 2026-12-25 with the passing lane: the robot it waits for out
+    # there dies on the lane at (or near) the cell where it crosses in.
+    # Its body blocks that entry, so the row is entered from its other end
+    # (type 1a for a body, counting where the body may have coasted to),
+    # and the way there runs on along the home lane, not back in to the
+    # lane beside the body.
+    for above in (700, 0, -300):
+        w = World()
+        me = w.add(0, 1, [(8000, y(j)) for j in (3, 4, 5)], (A_GARAGE, y(1)), home_lane=HOME)
+        other = w.add(1, 0, [(8000, y(12)), (8000, y(2))], (B_GARAGE, y(16)), start_ms=28000,
+                      home_lane=HOME)
+        k = 0
+        while not (me.fw.outer and abs(me.x + HOME) < 30 and abs(other.x + 500) < 50
+                   and other.y < y(5) + above):
+            w.step()
+            k += 1
+            assert k < 3000, "never out on the passing lane with the other at its crossing"
+        w.reboot(other, after_ms=10 ** 9)
+        assert w.run(400, until=lambda w: w.home(me)), (above, me.x, me.y)
+        assert me.fw.counters.sprayed == 3
+        assert w.min_dist >= 2 * RADIUS

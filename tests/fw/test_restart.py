@@ -89,7 +89,7 @@ def test_counter_names_appended():
     assert Counters.NAMES[19] == "nmea_rejected"
     assert Counters.NAMES[20:24] == ("resumed", "nvs_restored", "nvs_rejected", "nvs_writes")
     assert Counters.NAMES[24:28] == ("claims", "claim_wait", "fixes_stale", "peers_evicted")
-    assert Counters.NAMES[28:] == ("given_up", "taken_over", "given_away", "peer")
+    assert Counters.NAMES[28:] == ("given_up", "taken_over", "given_away", "passes", "peer")
 
 
 def test_reboot_in_a_row():
