@@ -141,6 +141,28 @@ def test_report_tables_and_plots(small):
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 1000
 
 
+def test_a_method_has_the_same_colour_in_both_plots(small, tmp_path, monkeypatch):
+    import matplotlib.colors
+    from sim.studies import sweep as sweep_mod
+    _, rows = small
+    seen = {}
+    real = sweep_mod._finish
+
+    def finish(plt, fig, ax, ylabel, tcounts, title, path):
+        for h, label in zip(*ax.get_legend_handles_labels()):
+            if label in METHODS:
+                c = matplotlib.colors.to_hex(h.lines[0].get_color())
+                seen.setdefault(label, set()).add(c)
+        real(plt, fig, ax, ylabel, tcounts, title, path)
+
+    monkeypatch.setattr(sweep_mod, "_finish", finish)
+    report(rows, tmp_path, {"scenario": "paper"})
+    assert (tmp_path / "saved.png").is_file()
+    assert set(seen) == set(METHODS)
+    assert all(len(c) == 1 for c in seen.values()), seen
+    assert len({next(iter(c)) for c in seen.values()}) == len(METHODS)
+
+
 def test_report_omits_missing_methods(small, tmp_path):
     _, rows = small
     report([r for r in rows if r["method"] not in ("none", "rvo")], tmp_path,

@@ -679,12 +679,14 @@ def _plots(by, methods, multi, tcounts, seeds, out, meta, robots):
 
     spread = 0.015 * ((tcounts[-1] - tcounts[0]) or 10) if tcounts else 0.0
     title = "%s, %d robots, seeds %s" % (meta.get("scenario", ""), robots, _span(seeds))
+    colour = {m: "C%d" % (k % 10) for k, m in enumerate(methods)}   # one per method in both
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for k, m in enumerate(methods):
         xs, ys, err = series(lambda t: _col(by, m, t, seeds, "makespan_s"))
         if xs:
             off = (k - (len(methods) - 1) / 2) * spread   # keep the error bars apart
-            ax.errorbar([x + off for x in xs], ys, yerr=err, marker="o", capsize=3, label=m)
+            ax.errorbar([x + off for x in xs], ys, yerr=err, marker="o", capsize=3, label=m,
+                        color=colour[m])
     _finish(plt, fig, ax, "makespan (s), mean with min–max", tcounts, title, out / "makespan.png")
 
     if "single" not in methods or not multi:
@@ -700,7 +702,8 @@ def _plots(by, methods, multi, tcounts, seeds, out, meta, robots):
             lambda a, b: (a["makespan_s"] - b["makespan_s"]) / a["makespan_s"] * 100.0))
         if xs:
             off = (k - (len(multi) - 1) / 2) * spread
-            ax.errorbar([x + off for x in xs], ys, yerr=err, marker="o", capsize=3, label=m)
+            ax.errorbar([x + off for x in xs], ys, yerr=err, marker="o", capsize=3, label=m,
+                        color=colour[m])
     _finish(plt, fig, ax, "time saved vs single robot (%), mean with min–max", tcounts, title,
             out / "saved.png")
 
