@@ -35,7 +35,7 @@ on the firmware object (as firmware/avoid.py does) and allocate nothing.
 from firmware.avoid import outranks
 from firmware.itinerary import DONE
 from firmware.fixed import hypot, scale
-from firmware.plan import WP_ENTRY, WP_GARAGE, WP_SPRAY, side_of, lane_s, quarter_turns
+from firmware.plan import WP_ENTRY, WP_GARAGE, WP_SPRAY, side_of, lane_s, beyond, quarter_turns
 
 _MAX_CELL = 255
 
@@ -243,8 +243,7 @@ def _home_side(fw):
 
 def _home_lane_near(fw, side, s):
     # s lies within a corridor of the home lane on `side`
-    d = (-s if side == 0 else s - fw.plm.length) - fw.cfg.home_lane
-    return -fw.corridor < d < fw.corridor
+    return abs(s - lane_s(fw.plm, side, fw.cfg.home_lane)) < fw.corridor
 
 
 def way(fw, i):
@@ -530,15 +529,11 @@ def _out_first(fw, i):
     # designed for) to spare
     _m[0] = _m[1] = fw.t
     d = _dist_to(fw, i, fw.me.sides >> 1) - fw.corridor - _drift(fw, i)
-    return d > _abs(fw.s - lane_s(fw.plm, fw.me.sides >> 1, fw.cfg.home_lane)) + _spare(fw)
+    return d > abs(fw.s - lane_s(fw.plm, fw.me.sides >> 1, fw.cfg.home_lane)) + _spare(fw)
 
 
 def _spare(fw):
     return fw.turn_mm + fw.news_mm
-
-
-def _abs(a):
-    return a if a >= 0 else -a
 
 
 def _hold_out(fw):
@@ -576,7 +571,7 @@ def _in_first(fw, i):
 def _in_mm(fw):
     # my way from here into my next row, past its gate
     e = 0 if fw.me.sides == 1 else fw.plm.length
-    return _abs(fw.t - _m[0]) + _abs(fw.s - e) + fw.gate
+    return abs(fw.t - _m[0]) + abs(fw.s - e) + fw.gate
 
 
 def worth_passing(fw):
@@ -610,8 +605,7 @@ def lane_clear(fw):
 def beyond_lane(fw):
     """A corridor or more beyond the lane, out in the headland on my side:
     the lane's traffic passes me."""
-    d = -fw.s if side_of(fw.plm, fw.s) == 0 else fw.s - fw.plm.length
-    return d >= fw.cfg.lane_offset + fw.corridor
+    return beyond(fw.plm, fw.s) >= fw.cfg.lane_offset + fw.corridor
 
 
 def _behind(fw):

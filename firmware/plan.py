@@ -116,6 +116,11 @@ def side_of(plm, s):
     return SIDE_A if 2 * s < plm.length else SIDE_B
 
 
+def beyond(plm, s):
+    """How far s lies beyond the row ends on its side (< 0: between them)."""
+    return -s if side_of(plm, s) == SIDE_A else s - plm.length
+
+
 def lane_s(plm, side, lane):
     """s of the transition lane: `lane` mm beyond the row ends of that side."""
     return -lane if side == SIDE_A else plm.length + lane

@@ -70,7 +70,7 @@ from firmware.peers import PeerTable, age
 from firmware.plan import lane_offset as default_lane
 from firmware.plan import (A_TO_B, B_TO_A, LocalPath, defer_row, garage_path,
                            move_row, route, route_ms,
-                           side_of, lane_s, entry_side,
+                           side_of, lane_s, entry_side, beyond,
                            resume_path, row_exit, row_work,
                            WP_LANE, WP_ENTRY, WP_SPRAY, WP_EXIT, WP_OUT,
                            WP_GARAGE, SIDE_A, SIDE_B)
@@ -1158,7 +1158,7 @@ class Firmware:
         c = self.cfg
         if not c.passing:
             return 0
-        d = -s0 if side_of(self.plm, s0) == 0 else s0 - self.plm.length
+        d = beyond(self.plm, s0)
         if not (c.lane_offset + self.corridor <= d < c.home_lane + self.corridor):
             return 0
         return c.home_lane if claims.lane_clear(self) else 0
